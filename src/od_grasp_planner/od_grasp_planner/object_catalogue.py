@@ -1,0 +1,169 @@
+"""The known objects: primitive shapes with size, mass and friction, from config/objects.yaml.
+
+Every package reads objects from here. Object frame: the primitive's centre; a cylinder's axis
+is the object's z axis; a box's edges lie along x, y, z. Units: metres, kilograms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from od_grasp_planner.resources import package_data_path
+
+SHAPES = ("cylinder", "box")
+
+
+class CatalogueError(ValueError):
+    """A catalogue file that does not describe valid objects (every problem listed)."""
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """One known object.
+
+    Attributes:
+        name: unique name, as used in scene files.
+        id: unique positive integer id.
+        shape: ``"cylinder"`` or ``"box"``.
+        half_extents: (3,) half sizes of the bounding box in the object frame, metres
+            (cylinder: radius, radius, height / 2).
+        radius: cylinder radius in metres (0 for a box).
+        height: cylinder height in metres (box: z edge length).
+        mass: kilograms.
+        friction: Coulomb friction coefficient.
+    """
+
+    name: str
+    id: int
+    shape: str
+    half_extents: tuple[float, float, float]
+    radius: float
+    height: float
+    mass: float
+    friction: float
+
+    @property
+    def size(self) -> np.ndarray:
+        """(3,) full bounding-box edge lengths, metres."""
+        return 2.0 * np.asarray(self.half_extents)
+
+    @property
+    def main_axis(self) -> np.ndarray:
+        """Unit main axis in the object frame: a cylinder's axis, a box's longest edge."""
+        return np.eye(3)[int(np.argmax(self.half_extents))] if self.shape == "box" else np.array([0.0, 0.0, 1.0])
+
+    @property
+    def is_elongated(self) -> bool:
+        """True for a cylinder, or a box whose longest edge clearly exceeds the others."""
+        if self.shape == "cylinder":
+            return True
+        h = sorted(self.half_extents)
+        return h[2] > 1.5 * h[1]
+
+
+def _positive(entry: dict, key: str, where: str, problems: list[str]) -> float:
+    value = entry.get(key)
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+        problems.append(f"{where}: '{key}' must be a positive number, got {value!r}")
+        return 1.0
+    return float(value)
+
+
+def _parse_entry(entry: object, index: int, problems: list[str]) -> ObjectModel | None:
+    where = f"objects[{index}]"
+    if not isinstance(entry, dict):
+        problems.append(f"{where}: expected a mapping, got {type(entry).__name__}")
+        return None
+    name = entry.get("name")
+    if not isinstance(name, str) or not name or any(c.isspace() for c in name):
+        problems.append(f"{where}: 'name' must be a non-empty string without spaces, got {name!r}")
+        name = f"<{index}>"
+    where = f"objects[{index}] ({name})"
+    oid = entry.get("id")
+    if not isinstance(oid, int) or isinstance(oid, bool) or oid <= 0:
+        problems.append(f"{where}: 'id' must be a positive integer, got {oid!r}")
+        oid = -1
+    shape = entry.get("shape")
+    mass = _positive(entry, "mass", where, problems)
+    friction = _positive(entry, "friction", where, problems)
+    if shape == "cylinder":
+        radius = _positive(entry, "radius", where, problems)
+        height = _positive(entry, "height", where, problems)
+        half = (radius, radius, height / 2.0)
+    elif shape == "box":
+        size = entry.get("size")
+        if not (isinstance(size, list) and len(size) == 3 and all(isinstance(s, (int, float)) and s > 0 for s in size)):
+            problems.append(f"{where}: 'size' must be three positive numbers [x, y, z], got {size!r}")
+            size = [1.0, 1.0, 1.0]
+        radius, height = 0.0, float(size[2])
+        half = (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
+    else:
+        problems.append(f"{where}: 'shape' must be one of {SHAPES}, got {shape!r}")
+        return None
+    return ObjectModel(name, oid, shape, tuple(float(h) for h in half), radius, height, mass, friction)
+
+
+class Catalogue:
+    """The known objects by name and by id."""
+
+    def __init__(self, models: list[ObjectModel]):
+        self._by_name = {m.name: m for m in models}
+        self._by_id = {m.id: m for m in models}
+
+    def __len__(self) -> int:
+        return len(self._by_name)
+
+    def __iter__(self):
+        return iter(self._by_name.values())
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._by_name)
+
+    def get(self, name: str) -> ObjectModel:
+        """The model called ``name``; KeyError naming the known objects otherwise."""
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"unknown object {name!r}; known objects: {', '.join(self._by_name)}") from None
+
+    def by_id(self, object_id: int) -> ObjectModel:
+        try:
+            return self._by_id[object_id]
+        except KeyError:
+            raise KeyError(f"unknown object id {object_id}; known ids: {sorted(self._by_id)}") from None
+
+
+def parse_catalogue(data: object, source: str = "<catalogue>") -> Catalogue:
+    """Validate a parsed YAML document into a Catalogue; raise CatalogueError listing every problem."""
+    problems: list[str] = []
+    entries = data.get("objects") if isinstance(data, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise CatalogueError(f"{source}: expected a non-empty list under 'objects'")
+    models = [m for i, e in enumerate(entries) if (m := _parse_entry(e, i, problems)) is not None]
+    for attr in ("name", "id"):
+        values = [getattr(m, attr) for m in models]
+        dupes = sorted({str(v) for v in values if values.count(v) > 1})
+        if dupes:
+            problems.append(f"duplicate {attr}s: {', '.join(dupes)}")
+    if problems:
+        raise CatalogueError(f"{source}: " + "; ".join(problems))
+    return Catalogue(models)
+
+
+def load_catalogue(path: str | Path | None = None) -> Catalogue:
+    """Load and validate the object catalogue (default: this package's config/objects.yaml)."""
+    path = Path(path) if path is not None else package_data_path("od_grasp_planner", "config", "objects.yaml")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise CatalogueError(f"{path}: cannot read catalogue: {exc}") from exc
+    return parse_catalogue(data, str(path))
