@@ -22,4 +22,5 @@ def package_data_path(package: str, *parts: str) -> Path:
     for candidate in candidates:
         if candidate.exists():
             return candidate
-    raise FileNotFoundError(f"{'/'.join(parts)} of package {package} not found (looked in {', '.join(map(str, candidates))})")
+    looked = ", ".join(map(str, candidates))
+    raise FileNotFoundError(f"{'/'.join(parts)} of package {package} not found (looked in {looked})")

@@ -62,7 +62,7 @@ class Scene:
                 return o
         raise KeyError(f"object {name!r} is not in the scene ({', '.join(self.names) or 'empty'})")
 
-    def without(self, name: str) -> "Scene":
+    def without(self, name: str) -> Scene:
         return Scene([o for o in self.objects if o.name != name], list(self.unknown))
 
 
@@ -94,7 +94,8 @@ def parse_scene_text(text: str, catalogue: Catalogue, source: str = "<scene>") -
             raise SceneFormatError(source, number, f"expected 'name x y z qx qy qz qw' (8 fields), got {len(fields)}")
         name = fields[0]
         if name not in catalogue:
-            raise SceneFormatError(source, number, f"unknown object {name!r}; known objects: {', '.join(catalogue.names)}")
+            known = ", ".join(catalogue.names)
+            raise SceneFormatError(source, number, f"unknown object {name!r}; known objects: {known}")
         if name in seen:
             raise SceneFormatError(source, number, f"object {name!r} appears twice")
         seen.add(name)

@@ -1,0 +1,138 @@
+"""Start, watch and stop ROS node processes; clean Fast DDS shared-memory leftovers.
+
+Used by the bring-up command and the integration-test harness. Each node runs in its own
+process group so that stopping it reaches its children too; stopping escalates SIGINT ->
+SIGTERM -> SIGKILL with deadlines (a Jazzy node occasionally ignores the first SIGINT).
+No rclpy import here: this is plain process management.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+LOG = logging.getLogger(__name__)
+SHM_DIR = Path("/dev/shm")
+SHM_PATTERNS = ("fastrtps_*", "sem.fastrtps_*")
+
+
+def ros_environment(domain_id: int | None = None, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment for a ROS process: discovery on loopback only, optional domain id."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("RMW_IMPLEMENTATION", None)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    return env
+
+
+def _open_shm_files() -> set[str]:
+    """Paths under /dev/shm that some live process has open or mapped."""
+    in_use: set[str] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    in_use.add(target)
+            for line in (proc / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    in_use.add(line[line.index("/dev/shm/") :].split(" (deleted)")[0])
+        except (OSError, ValueError):
+            continue
+    return in_use
+
+
+def remove_stale_shm_files() -> list[str]:
+    """Delete Fast DDS shared-memory files that no live process holds open; return their names."""
+    in_use = _open_shm_files()
+    removed = []
+    for pattern in SHM_PATTERNS:
+        for path in SHM_DIR.glob(pattern):
+            if str(path) in in_use:
+                continue
+            try:
+                path.unlink()
+                removed.append(path.name)
+            except OSError:
+                pass
+    return removed
+
+
+@dataclass
+class NodeProcess:
+    """One node process: command line, log file, and its Popen handle once started."""
+
+    name: str
+    command: list[str]
+    env: dict[str, str]
+    log_path: Path
+    popen: subprocess.Popen | None = field(default=None, repr=False)
+
+    def start(self) -> None:
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_path, "ab")  # noqa: SIM115 - owned by the child for its lifetime
+        self.popen = subprocess.Popen(
+            self.command, env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        log.close()
+        LOG.info("started %s (pid %d): %s", self.name, self.popen.pid, " ".join(self.command))
+
+    @property
+    def pid(self) -> int | None:
+        return self.popen.pid if self.popen else None
+
+    def returncode(self) -> int | None:
+        """Exit code if the process has ended, else None."""
+        return self.popen.poll() if self.popen else None
+
+    def is_running(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
+
+    def log_tail(self, lines: int = 20) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    def stop(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0) -> int | None:
+        """Stop the process group: SIGINT, then SIGTERM, then SIGKILL. Returns the exit code."""
+        if self.popen is None:
+            return None
+        steps = ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s), (signal.SIGKILL, 5.0))
+        for sig, timeout in steps:
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                LOG.warning("%s did not exit after %s; escalating", self.name, signal.Signals(sig).name)
+        # Reap anything left in the group (children of the node).
+        try:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        return self.popen.wait()
+
+
+def wait_until(predicate, timeout_s: float, poll_s: float = 0.02) -> bool:
+    """Poll ``predicate`` until it returns true or ``timeout_s`` passes."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(poll_s)
+    return bool(predicate())

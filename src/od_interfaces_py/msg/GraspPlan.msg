@@ -1,0 +1,15 @@
+# A full plan for the table: order, grasps and how they were found.
+std_msgs/Header header            # stamp = planning time; frame_id = "world"
+string method                     # "od" (obstruction degree) or "gr" (grasp ranking baseline)
+bool success                      # true when a feasible grasp was found
+string message                    # reason on failure, summary on success
+string[] order                    # planned grasp order, object names (empty for "gr")
+float64 order_cost                # cost J of the order (sum of the upper-right triangle of the permuted M)
+bool order_optimal                # true when branch and bound proved the order optimal
+ObstructionMatrix obstruction     # matrix M (empty for "gr")
+GraspConfig[] grasps              # feasible grasp(s) found, the first is the one to execute
+uint32 trials                     # motion-planning trials spent (IK + path + approach attempts)
+uint32 num_candidates             # candidates considered after filtering
+StageTimings timings              # seconds per stage
+trajectory_msgs/JointTrajectory pregrasp_trajectory  # collision-free path from the current joints to the first grasp's pre-grasp, radians, time_from_start in seconds
+trajectory_msgs/JointTrajectory approach_trajectory  # straight approach from pre-grasp to grasp

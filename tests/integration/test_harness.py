@@ -1,0 +1,40 @@
+"""The process harness works: a second process exchanges od_interfaces_py messages and a service."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.integration]
+
+
+def test_message_and_service_between_processes(client_node, node_processes):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from od_grasp_planner.ros.graph_readiness import wait_for_graph
+    from od_interfaces_py.msg import ObjectPoseArray
+    from od_interfaces_py.srv import PlanClearTable
+
+    proc = node_processes("echo", "tests.integration.nodes.echo_node")
+    missing = wait_for_graph(client_node, services=("/test/plan",), topics=("/test/objects",), timeout_s=20,
+                             alive=proc.is_running)
+    assert not missing, f"not ready: {missing}; log:\n{proc.log_tail()}"
+
+    received: list[ObjectPoseArray] = []
+    got = threading.Event()
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client_node.create_subscription(ObjectPoseArray, "/test/objects", lambda m: (received.append(m), got.set()), qos)
+    assert got.wait(10.0), "latched ObjectPoseArray never arrived"
+    assert received[0].objects[0].name == "leshi"
+    assert received[0].objects[0].pose.position.x == pytest.approx(0.65)
+
+    client = client_node.create_client(PlanClearTable, "/test/plan")
+    assert client.wait_for_service(timeout_sec=10.0)
+    ok = client.call(PlanClearTable.Request(method="od"), timeout_sec=10.0)
+    assert ok.success and ok.message == "echo od" and ok.plan.method == "od"
+    bad = client.call(PlanClearTable.Request(method="xyz"), timeout_sec=10.0)
+    assert not bad.success and "unknown method" in bad.message
+
+    assert proc.stop() in (0, -2)
+    assert not proc.is_running()
