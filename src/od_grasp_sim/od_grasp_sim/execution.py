@@ -1,0 +1,356 @@
+"""Robot backends: follow joint trajectories, drive the gripper, report objects; the pybullet one.
+
+Trajectories are time-parameterised joint paths (times (K,) seconds from start, positions (K, 6)
+radians); the BulletBackend interpolates them linearly at the physics step and tracks them with
+force-limited POSITION_CONTROL (feed-forward segment velocity, per-joint speed limit). If the first
+point is later than t = 0, the arm moves there from its current position first (ROS semantics).
+
+Gripper: each finger is position-controlled towards fully closed with a force limit (default 30 N)
+and a speed limit; closing ends when both fingers have not moved (|v| < stall velocity) for the
+stall time. The fingers keep squeezing afterwards, so a grasp is a friction grasp decided by
+physics. Carrying [ours]: after a verified lift the caller may ``discard_object`` (the object is
+taken out of the world, standing in for carrying it to the drop pose and releasing it there).
+
+Fallen objects (Zhao et al. 2021 rule): after a pick, every other object that left the table
+region (x outside 0.5..0.8 or |y| > 0.15), dropped more than 1 cm in z, or moved more than 0.10 m
+in x or y since the previous observation; an object that vanished from the table counts as fallen.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pybullet as p
+
+from od_grasp_planner import robot_description as rd
+from od_grasp_planner.scene_files import Scene
+from od_grasp_sim.bullet_world import BulletWorld
+
+FALLEN_REGION_X = (0.5, 0.8)
+FALLEN_REGION_ABS_Y = 0.15
+FALLEN_DROP_Z_M = 0.01
+FALLEN_SHIFT_XY_M = 0.10
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """Outcome of a trajectory.
+
+    Attributes:
+        success: the arm reached the final point within the goal tolerance.
+        reason: "" on success, else a sentence starting with a keyword: start_mismatch,
+            joint_limits, velocity_limits, tracking_error, goal_not_reached.
+        final_joints: (6,) joint angles at the end, radians.
+        max_tracking_error_rad: largest |q - q_desired| seen while following.
+        duration_s: simulated time spent, seconds.
+        contacts: names of objects (and "table") touched by any robot link during the motion.
+    """
+
+    success: bool
+    reason: str
+    final_joints: np.ndarray = field(repr=False)
+    max_tracking_error_rad: float = 0.0
+    duration_s: float = 0.0
+    contacts: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class GripperResult:
+    """Outcome of a gripper command: ``stalled`` = the fingers stopped on something before reaching
+    the commanded position; ``width_m`` = final distance between the pads; ``contacts`` = object
+    names touching both fingers."""
+
+    stalled: bool
+    width_m: float
+    contacts: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class GraspCheck:
+    """Whether a lifted object really is in the hand, with the measured rise (m) and a reason."""
+
+    success: bool
+    reason: str
+    rise_m: float
+
+
+class RobotBackend(Protocol):
+    """What the clear-table loop needs from a robot (simulated or real). Units: rad, m, s."""
+
+    def joint_positions(self) -> np.ndarray:
+        """(6,) current arm joint angles, radians."""
+        ...
+
+    def execute_trajectory(self, times: np.ndarray, positions: np.ndarray) -> ExecutionResult:
+        """Follow ``positions`` (K, 6) rad at ``times`` (K,) s from now; blocks until done."""
+        ...
+
+    def open_gripper(self, width_m: float = rd.MAX_OPENING_M) -> GripperResult:
+        """Open the pads to ``width_m`` metres apart."""
+        ...
+
+    def close_gripper(self) -> GripperResult:
+        """Close until the fingers stall (on an object) or close fully."""
+        ...
+
+    def object_poses(self) -> Scene:
+        """Objects on the table, world frame (ground truth for a simulator)."""
+        ...
+
+    def held_object(self) -> str | None:
+        """Name of the object touching both fingers, or None when the hand holds nothing."""
+        ...
+
+    def discard_object(self, name: str) -> None:
+        """Take a held object away (carried off and released outside the workspace)."""
+        ...
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """BulletBackend parameters (N, m/s, rad, s)."""
+
+    finger_force_n: float = 30.0
+    finger_speed_m_s: float = 0.05
+    gripper_timeout_s: float = 3.0
+    stall_velocity_m_s: float = 0.002
+    stall_time_s: float = 0.1
+    closed_width_m: float = 0.003  # below this opening the gripper closed on nothing
+    start_tolerance_rad: float = 0.05
+    goal_tolerance_rad: float = 0.01
+    max_tracking_error_rad: float = 0.25
+    goal_timeout_s: float = 1.0
+    velocity_margin: float = 1.05  # allowed ratio over the URDF maximum joint speed
+
+
+class BulletBackend:
+    """RobotBackend on a BulletWorld, in process.
+
+    Args:
+        world: a BulletWorld with the robot loaded.
+        time_scale: wall-clock seconds per simulated second (0 = as fast as possible, 1 = real time).
+        config: controller and gripper parameters.
+    """
+
+    def __init__(self, world: BulletWorld, time_scale: float = 0.0, config: BackendConfig = BackendConfig()):
+        if world.robot is None:
+            raise ValueError("BulletBackend needs a BulletWorld created with with_robot=True")
+        if time_scale < 0:
+            raise ValueError(f"time_scale must be >= 0, got {time_scale}")
+        self.world = world
+        self.robot = world.robot
+        self.time_scale = float(time_scale)
+        self.config = config
+        self._finger_targets = self.robot.finger_positions()
+
+    # --- time --------------------------------------------------------------------------------
+    def _step(self) -> None:
+        start = time.perf_counter()
+        self.world.step()
+        if self.time_scale > 0:
+            remaining = self.time_scale * self.world.time_step - (time.perf_counter() - start)
+            if remaining > 0:
+                time.sleep(remaining)
+
+    # --- arm ---------------------------------------------------------------------------------
+    def joint_positions(self) -> np.ndarray:
+        """(6,) current arm joint angles, radians."""
+        return self.robot.joint_positions()
+
+    def execute_trajectory(self, times: np.ndarray, positions: np.ndarray) -> ExecutionResult:
+        """Follow a joint trajectory; see the module docstring.
+
+        Args:
+            times: (K,) seconds from now, strictly increasing, times[0] >= 0.
+            positions: (K, 6) joint angles, radians.
+        Returns:
+            ExecutionResult (failures carry a reason; the arm then holds where it is).
+        Raises:
+            ValueError: wrong shapes, non-finite values, or times not strictly increasing.
+        """
+        times, positions = _check_trajectory(times, positions)
+        q_now = self.joint_positions()
+        if times[0] > 0:
+            times, positions = np.concatenate([[0.0], times]), np.vstack([q_now, positions])
+        elif np.abs(positions[0] - q_now).max() > self.config.start_tolerance_rad:
+            return self._fail("start_mismatch: the first point is not the current joint position", q_now)
+        if np.any(positions < rd.JOINT_LOWER - 1e-6) or np.any(positions > rd.JOINT_UPPER + 1e-6):
+            return self._fail("joint_limits: a trajectory point is outside the joint limits", q_now)
+        if len(times) > 1:
+            speeds = np.abs(np.diff(positions, axis=0)) / np.diff(times)[:, None]
+            if np.any(speeds > rd.JOINT_MAX_VELOCITY * self.config.velocity_margin):
+                return self._fail("velocity_limits: a segment is faster than the joint speed limits", q_now)
+        return self._follow(times, positions)
+
+    def _follow(self, times: np.ndarray, positions: np.ndarray) -> ExecutionResult:
+        dt, cfg = self.world.time_step, self.config
+        n_steps = int(np.ceil(times[-1] / dt))
+        slopes = np.diff(positions, axis=0) / np.diff(times)[:, None] if len(times) > 1 else np.zeros((1, 6))
+        contacts: set[str] = set()
+        worst = 0.0
+        for k in range(1, n_steps + 1):
+            t = min(k * dt, times[-1])
+            seg = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(slopes) - 1))
+            q_des = positions[seg] + slopes[seg] * (t - times[seg])
+            self.robot.command_arm(q_des, slopes[seg] if t < times[-1] else np.zeros(6))
+            self._step()
+            error = float(np.abs(self.joint_positions() - q_des).max())
+            worst = max(worst, error)
+            if k % 4 == 0:
+                contacts |= self._robot_contacts()
+            if error > cfg.max_tracking_error_rad:
+                self.robot.command_arm(self.joint_positions())
+                return self._fail(
+                    f"tracking_error: the arm lagged {error:.3f} rad behind the trajectory (blocked?)",
+                    self.joint_positions(), worst, k * dt, contacts,
+                )
+        goal = positions[-1]
+        self.robot.command_arm(goal)
+        extra = 0
+        while np.abs(self.joint_positions() - goal).max() > cfg.goal_tolerance_rad and extra * dt < cfg.goal_timeout_s:
+            self._step()
+            extra += 1
+        contacts |= self._robot_contacts()
+        q = self.joint_positions()
+        duration = (n_steps + extra) * dt
+        if np.abs(q - goal).max() > cfg.goal_tolerance_rad:
+            return self._fail(
+                f"goal_not_reached: {np.abs(q - goal).max():.3f} rad from the final point", q, worst, duration, contacts
+            )
+        return ExecutionResult(True, "", q, worst, duration, tuple(sorted(contacts)))
+
+    def _fail(
+        self, reason: str, q: np.ndarray, worst: float = 0.0, duration: float = 0.0, contacts=()
+    ) -> ExecutionResult:
+        return ExecutionResult(False, reason, np.asarray(q), worst, duration, tuple(sorted(contacts)))
+
+    def _robot_contacts(self) -> set[str]:
+        names = {body: name for name, body in ((n, self.world.object_body(n)) for n in self.world.object_names)}
+        names[self.world.table_id] = "table"
+        found = set()
+        for c in p.getContactPoints(bodyA=self.robot.body_id, physicsClientId=self.world.client):
+            if c[2] in names:
+                found.add(names[c[2]])
+        return found
+
+    # --- gripper -----------------------------------------------------------------------------
+    def open_gripper(self, width_m: float = rd.MAX_OPENING_M) -> GripperResult:
+        """Open (or set) the pads ``width_m`` metres apart, symmetric about the tip frame.
+
+        Raises:
+            ValueError: width outside [0, MAX_OPENING_M].
+        """
+        if not 0.0 <= width_m <= rd.MAX_OPENING_M + 1e-9:
+            raise ValueError(f"gripper width must be within [0, {rd.MAX_OPENING_M}] m, got {width_m}")
+        target = (rd.MAX_OPENING_M - width_m) / 2
+        return self._drive_fingers(np.array([target, target]))
+
+    def close_gripper(self) -> GripperResult:
+        """Close with the configured force until both fingers stall; ``stalled`` means on an object."""
+        return self._drive_fingers(np.full(2, rd.FINGER_TRAVEL_M))
+
+    def _drive_fingers(self, targets: np.ndarray) -> GripperResult:
+        cfg, dt = self.config, self.world.time_step
+        self._finger_targets = targets
+        self.robot.command_fingers(targets, cfg.finger_force_n, cfg.finger_speed_m_s)
+        still_needed = max(1, int(round(cfg.stall_time_s / dt)))
+        still, steps = 0, 0
+        while steps * dt < cfg.gripper_timeout_s:
+            self._step()
+            steps += 1
+            reached = np.abs(self.robot.finger_positions() - targets).max() < 5e-4
+            stopped = np.abs(self.robot.finger_velocities()).max() < cfg.stall_velocity_m_s
+            still = still + 1 if stopped else 0
+            if reached and stopped or still >= still_needed and steps * dt > 2 * cfg.stall_time_s:
+                break
+        reached = bool(np.abs(self.robot.finger_positions() - targets).max() < 1e-3)
+        width = self.robot.opening_m()
+        touching = self._objects_in_both_fingers()
+        return GripperResult(not reached, width, touching)
+
+    def _objects_in_both_fingers(self) -> tuple[str, ...]:
+        links = self.robot.finger_links
+        return tuple(
+            n for n in self.world.object_names
+            if set(self.robot.touching(self.world.object_body(n), links)) == set(links)
+        )
+
+    def held_object(self) -> str | None:
+        """The object touching both fingers (the first, if several), or None."""
+        touching = self._objects_in_both_fingers()
+        return touching[0] if touching else None
+
+    def object_poses(self) -> Scene:
+        """Ground-truth objects on the table (world frame)."""
+        return self.world.object_poses()
+
+    def discard_object(self, name: str) -> None:
+        """Remove object ``name`` from the world (stands in for carrying and releasing it)."""
+        self.world.remove_object(name)
+
+
+def check_lift(
+    z_before: float, z_after: float, lift_m: float, in_both_fingers: bool, min_fraction: float = 0.7
+) -> GraspCheck:
+    """Decide a grasp by physics: the object rose by at least ``min_fraction`` of the hand's lift
+    (``lift_m`` metres, object z before/after in metres) and touches both fingers."""
+    rise = float(z_after - z_before)
+    if not in_both_fingers:
+        return GraspCheck(False, "not_in_hand: the object does not touch both fingers", rise)
+    if rise < min_fraction * lift_m:
+        return GraspCheck(False, f"slipped: the object rose {rise:.3f} m of the {lift_m:.3f} m lift", rise)
+    return GraspCheck(True, "", rise)
+
+
+def count_fallen(before: Scene, after: Scene, picked: str) -> list[str]:
+    """Names of objects (other than ``picked``) that fell between two observations.
+
+    Fallen: absent from ``after``; or left the table region (inside x 0.5..0.8, |y| <= 0.15 before,
+    outside after); or dropped more than 1 cm in z; or moved more than 0.10 m in x or in y.
+
+    Args:
+        before: the previous observation (world frame).
+        after: the observation after the pick.
+        picked: the object that was grasped (never counted).
+    Returns:
+        Fallen object names in ``before``'s order.
+    """
+    after_by_name = {o.name: o.pose for o in after.objects}
+    fallen = []
+    for obj in before.objects:
+        if obj.name == picked:
+            continue
+        now = after_by_name.get(obj.name)
+        if now is None or _left_region(obj.pose, now):
+            fallen.append(obj.name)
+            continue
+        dropped = obj.pose[2] - now[2] > FALLEN_DROP_Z_M
+        shifted = np.any(np.abs(now[:2] - obj.pose[:2]) > FALLEN_SHIFT_XY_M)
+        if dropped or shifted:
+            fallen.append(obj.name)
+    return fallen
+
+
+def _in_region(pose: np.ndarray) -> bool:
+    return FALLEN_REGION_X[0] <= pose[0] <= FALLEN_REGION_X[1] and abs(pose[1]) <= FALLEN_REGION_ABS_Y
+
+
+def _left_region(before: np.ndarray, after: np.ndarray) -> bool:
+    return _in_region(before) and not _in_region(after)
+
+
+def _check_trajectory(times: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    times = np.asarray(times, dtype=float).reshape(-1)
+    positions = np.asarray(positions, dtype=float)
+    if positions.ndim != 2 or positions.shape != (len(times), 6):
+        raise ValueError(f"positions must have shape ({len(times)}, 6) to match times, got {positions.shape}")
+    if len(times) == 0:
+        raise ValueError("a trajectory needs at least one point")
+    if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions))):
+        raise ValueError("trajectory times and positions must be finite")
+    if times[0] < 0 or np.any(np.diff(times) <= 0):
+        raise ValueError("trajectory times must start at >= 0 s and increase strictly")
+    return times, positions
