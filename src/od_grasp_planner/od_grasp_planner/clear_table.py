@@ -1,0 +1,272 @@
+"""The clear-table loop, shared by the headless benchmark and the executor node.
+
+One cycle: observe the table -> plan (OD or GR, pipeline.py) -> open the gripper -> follow the
+path to the pre-grasp -> straight approach -> close until the fingers stall -> lift straight up ->
+re-observe and verify the object rose with the hand -> carry to the drop pose, release -> home.
+After each cycle the fallen-object rule compares the observation before the cycle with the one
+after it. The loop ends when the table is empty (success), when no feasible grasp remains
+(the objects left are "aborted"), on cancel, or on a robot fault.
+
+The robot is reached only through ``RobotBackend`` (joint state, trajectories, gripper), so the
+same loop drives the in-process pybullet backend and the ROS action clients of the executor node.
+
+Fallen-object rule (per the authors' evaluation): an object other than the one being picked is
+fallen when, between two observations, it left the table region (x outside 0.5..0.8 m or
+|y| > 0.15 m, or no longer seen on the table), dropped more than 1 cm in z, or moved more than
+0.10 m in x or y.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from od_grasp_planner.configuration_planning import plan_retreat, plan_to_joints
+from od_grasp_planner.motion_planning import time_parameterise
+from od_grasp_planner.pipeline import STAGES, PlannerContext, TablePlan, plan_table
+from od_grasp_planner.robot_description import DROP_JOINTS, HOME_JOINTS, MAX_OPENING_M
+from od_grasp_planner.scene_files import Scene
+
+FALLEN_X_RANGE = (0.5, 0.8)
+FALLEN_Y_LIMIT = 0.15
+FALLEN_DROP_Z = 0.01
+FALLEN_MOVE_XY = 0.10
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one robot command."""
+
+    success: bool
+    reason: str = ""
+    duration_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class GripperResult:
+    """Outcome of a gripper command: final opening between the pads (m), and whether the
+    fingers stopped on something before closing fully."""
+
+    success: bool
+    reason: str = ""
+    width_m: float = 0.0
+    stalled: bool = False
+
+
+class RobotBackend(Protocol):
+    """What the loop needs from a robot (simulated or real)."""
+
+    def joint_positions(self) -> np.ndarray:
+        """Current arm joints (6,), radians."""
+
+    def execute_trajectory(self, times: np.ndarray, positions: np.ndarray) -> StepResult:
+        """Follow ``positions`` (m, 6) rad at ``times`` (m,) s from now; block until done."""
+
+    def open_gripper(self, width_m: float) -> GripperResult:
+        """Open the fingers to ``width_m`` between the pads."""
+
+    def close_gripper(self, max_effort_n: float = 0.0) -> GripperResult:
+        """Close until the fingers stall (0 = default force)."""
+
+
+Observer = Callable[[], Scene]
+Feedback = Callable[[str, str, int, int, str], None]
+
+
+@dataclass(frozen=True)
+class ClearTableParams:
+    """Loop settings. Units: metres, seconds.
+
+    Attributes:
+        lift_m: straight lift after closing.
+        min_rise_fraction: the object counts as in hand when it rose by this fraction of lift_m.
+        opening_margin_m: extra opening beyond the planned one before the approach.
+        speed_fraction: fraction of the joint speed limits used by trajectories.
+        max_cycles: safety bound on observe-plan-execute cycles (0 = 3 x objects + 3).
+        max_failures_per_object: failed grasps on one object before its grasp is excluded for good.
+    """
+
+    lift_m: float = 0.10
+    min_rise_fraction: float = 0.5
+    opening_margin_m: float = 0.01
+    speed_fraction: float = 0.5
+    max_cycles: int = 0
+    max_failures_per_object: int = 2
+
+
+@dataclass
+class ClearTableResult:
+    success: bool = False
+    message: str = ""
+    picked: list[str] = field(default_factory=list)
+    fallen: list[str] = field(default_factory=list)
+    aborted: list[str] = field(default_factory=list)
+    failed_grasps: int = 0
+    trials: int = 0
+    cycles: int = 0
+    planning_timings_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+    execution_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    plans: list[TablePlan] = field(default_factory=list, repr=False)
+
+
+def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> list[str]:
+    """Objects of ``before`` (other than ``exclude``) that fell by the rule in the module docstring."""
+    seen_after = {o.name: o.pose for o in after.objects}
+    fallen = []
+    for obj in before.objects:
+        if obj.name == exclude:
+            continue
+        pose = seen_after.get(obj.name)
+        if pose is None:
+            fallen.append(obj.name)
+            continue
+        x, y, z = pose[:3]
+        left = not (FALLEN_X_RANGE[0] <= x <= FALLEN_X_RANGE[1]) or abs(y) > FALLEN_Y_LIMIT
+        dropped = obj.pose[2] - z > FALLEN_DROP_Z
+        moved = np.max(np.abs(pose[:2] - obj.pose[:2])) > FALLEN_MOVE_XY
+        if left or dropped or moved:
+            fallen.append(obj.name)
+    return fallen
+
+
+class _Run:
+    """State of one clear-table run (keeps clear_table() itself short)."""
+
+    def __init__(self, observe, backend, context, method, params, feedback, should_cancel):
+        self.observe, self.backend, self.context, self.method = observe, backend, context, method
+        self.params, self.feedback, self.should_cancel = params, feedback, should_cancel
+        self.result = ClearTableResult()
+        self.cycle = 0
+        self.excluded: set[tuple[str, int]] = set()
+        self.failures: dict[str, int] = {}
+
+    def say(self, stage: str, name: str = "", message: str = "") -> None:
+        if self.feedback is not None:
+            self.feedback(stage, name, len(self.result.picked), self.cycle, message)
+
+    def move(self, path: np.ndarray | None, what: str) -> StepResult:
+        if path is None or len(path) == 0:
+            return StepResult(True)
+        path = np.vstack([self.backend.joint_positions(), path])
+        times, positions = time_parameterise(path, speed_fraction=self.params.speed_fraction)
+        step = self.backend.execute_trajectory(times, positions)
+        self.result.execution_time_s += step.duration_s
+        return step if step.success else StepResult(False, f"{what}: {step.reason}", step.duration_s)
+
+    def go_to(self, goal: np.ndarray, what: str, attached: str | None = None) -> StepResult:
+        start = self.backend.joint_positions()
+        motion = plan_to_joints(start, goal, self.context.collision_model, self.context.params.configuration)
+        if not motion.success:
+            return StepResult(False, f"{what}: no path ({motion.reason})")
+        return self.move(motion.path, what)
+
+    def pick(self, scene: Scene, plan: TablePlan) -> tuple[bool, str]:
+        """Execute the planned grasp; returns (object in hand and released, fault message)."""
+        c = plan.candidate
+        name = c.object_name
+        self.say("pregrasp", name, plan.reason)
+        grip = self.backend.open_gripper(min(MAX_OPENING_M, c.opening_m + self.params.opening_margin_m))
+        if not grip.success:
+            return False, f"gripper open failed: {grip.reason}"
+        for stage, path in (("pregrasp", plan.path_to_pregrasp), ("approach", plan.approach_path)):
+            self.say(stage, name)
+            step = self.move(path, stage)
+            if not step.success:
+                return False, step.reason
+        self.say("close", name)
+        closed = self.backend.close_gripper()
+        self.say("lift", name, f"gripper width {closed.width_m * 1000:.0f} mm, stalled {closed.stalled}")
+        retreat = plan_retreat(self.backend.joint_positions(), self.context.collision_model, name,
+                               lift_m=self.params.lift_m, params=self.context.params.configuration)
+        step = self.move(retreat.path if retreat.success else None, "lift")
+        if not step.success:
+            return False, step.reason
+        self.say("verify", name)
+        after = self.observe()
+        start_z = scene.get(name).pose[2]
+        now = {o.name: o.pose for o in after.objects}
+        rose = name not in now or now[name][2] - start_z >= self.params.min_rise_fraction * self.params.lift_m
+        in_hand = closed.stalled and rose
+        if in_hand:
+            self.say("carry", name)
+            self.context.collision_model.set_scene(after.without(name))
+            step = self.go_to(DROP_JOINTS, "carry")
+            if not step.success:
+                return False, step.reason
+        self.say("release", name)
+        self.backend.open_gripper(MAX_OPENING_M)
+        self.say("home", name)
+        self.context.collision_model.set_scene(self.observe())
+        step = self.go_to(HOME_JOINTS, "home")
+        if not step.success:
+            return in_hand, step.reason
+        return in_hand, ""
+
+    def run(self) -> ClearTableResult:
+        r = self.result
+        t_start = time.perf_counter()
+        scene = self.observe()
+        max_cycles = self.params.max_cycles or 3 * len(scene.objects) + 3
+        while True:
+            if self.should_cancel is not None and self.should_cancel():
+                r.message = "cancelled"
+                break
+            if not scene.objects:
+                r.success, r.message = True, f"table cleared: {len(r.picked)} picked, {len(r.fallen)} fallen"
+                break
+            if self.cycle >= max_cycles:
+                r.aborted, r.message = scene.names, f"stopped after {max_cycles} cycles"
+                break
+            self.cycle += 1
+            self.say("plan", "", f"{len(scene.objects)} objects: {', '.join(scene.names)}")
+            plan = plan_table(scene, self.method, self.backend.joint_positions(), self.context,
+                              excluded_grasps=self.excluded)
+            r.plans.append(plan)
+            r.trials += plan.trials
+            for k, v in plan.timings_s.items():
+                r.planning_timings_s[k] = r.planning_timings_s.get(k, 0.0) + v
+            if not plan.success:
+                r.aborted, r.message = scene.names, f"nothing reachable: {plan.reason}"
+                break
+            name = plan.candidate.object_name
+            in_hand, fault = self.pick(scene, plan)
+            after = self.observe()
+            r.fallen += [n for n in fallen_objects(scene, after, exclude=name) if n not in r.fallen]
+            if in_hand:
+                r.picked.append(name)
+            else:
+                r.failed_grasps += 1
+                self.excluded.add((name, plan.candidate.grasp_id))
+            if fault:
+                r.aborted, r.message = after.names, f"robot fault: {fault}"
+                break
+            # Fallen objects leave the run: the rule counts them once, and the loop keeps clearing.
+            scene = after
+        r.cycles = self.cycle
+        r.wall_time_s = time.perf_counter() - t_start
+        return r
+
+
+def clear_table(
+    observe: Observer,
+    backend: RobotBackend,
+    context: PlannerContext,
+    method: str,
+    params: ClearTableParams | None = None,
+    feedback: Feedback | None = None,
+    should_cancel: Callable[[], bool] | None = None,
+) -> ClearTableResult:
+    """Clear the table (see the module docstring). ``feedback(stage, object, picked, cycle, message)``
+    is called at every stage; ``should_cancel()`` is polled between cycles.
+
+    Raises:
+        ValueError: an unknown method (before anything moves).
+    """
+    if method not in ("od", "gr"):
+        raise ValueError(f"unknown method {method!r}; expected 'od' or 'gr'")
+    return _Run(observe, backend, context, method, params or ClearTableParams(), feedback, should_cancel).run()
