@@ -1,0 +1,291 @@
+"""python-fcl collision model of the IRB 120, the simplified 2F-140 gripper, the table and the scene.
+
+Bodies (metres, world = robot base frame):
+- robot links: one box per link from LINK_BOXES, fixed in that link's frame
+  (world_from_box = world_from_link(q) @ link_from_box, see kinematics.link_transforms);
+- gripper: palm and two finger boxes from gripper_boxes(opening_m), fixed in the tip frame, which sits
+  at flange_from_tip(TOOL_OFFSET_M) in link 6's frame;
+- an optional attached object (carried), fixed in link 6's frame at the moment of attach();
+- table: box TABLE_SIZE_M centred at TABLE_CENTRE_M (top at z = 0.02; the planner's table is the
+  authors' 0.50 x 0.50 m, larger than the physical 0.40 x 0.40 m top);
+- scene objects as fcl.Cylinder / fcl.Box from the catalogue at their poses; unknown obstacles as boxes.
+
+Checked pairs: every robot body against every environment body not ignored, and self-collision only
+where it can happen within the joint limits (SELF_COLLISION_GROUPS): forearm, wrist, gripper and the
+attached object against base_link and link 1; gripper and attached object against links 2 and 3.
+Neighbouring links overlap by construction, and the remaining arm-arm pairs (e.g. upper arm vs
+forearm at joint-3 extremes) only meet through the boxes' corners - the IRB 120's joint limits keep
+the real links apart - so they are not checked; nor is the gripper against link 4 (the wrist
+housing is round, its bounding box's corners would forbid a third of the wrist range). A body
+touching another counts as a collision (zero padding on the fast path); an attached object is never
+checked against the gripper holding it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import fcl
+import numpy as np
+
+from od_grasp_planner.kinematics import flange_from_tip, link_transforms
+from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
+from od_grasp_planner.robot_description import LINK_BOXES, LINK_NAMES, MAX_OPENING_M, TOOL_OFFSET_M, gripper_boxes
+from od_grasp_planner.scene_files import Scene
+
+TABLE_CENTRE_M = (0.65, 0.0, 0.01)
+TABLE_SIZE_M = (0.50, 0.50, 0.02)
+TABLE_NAME = "table"
+GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
+ATTACHED = "attached"  # group name standing for the carried object, if any
+ATTACHED_PREFIX = "attached:"
+# Self-collision groups (a x b products of bodies that can meet within the joint limits).
+SELF_COLLISION_GROUPS = (
+    (("link_4", "link_5", "link_6", *GRIPPER_BODY_NAMES, ATTACHED), ("base_link", "link_1")),
+    ((*GRIPPER_BODY_NAMES, ATTACHED), ("link_2", "link_3")),
+)
+
+
+@dataclass(frozen=True)
+class CollisionReport:
+    """Result of a full check: ``pairs`` lists (robot body, other body) names in contact."""
+
+    collides: bool
+    pairs: list[tuple[str, str]] = field(default_factory=list)
+
+
+@dataclass
+class _Body:
+    name: str
+    link: int  # index into link_transforms (0 = base_link .. 6 = link_6)
+    link_from_body: np.ndarray  # (4, 4)
+    obj: fcl.CollisionObject
+
+
+def _box_object(half_extents: np.ndarray) -> fcl.CollisionObject:
+    h = 2.0 * np.asarray(half_extents, dtype=float)
+    return fcl.CollisionObject(fcl.Box(*h.tolist()), fcl.Transform())
+
+
+def _model_geometry(model: ObjectModel) -> fcl.CollisionGeometry:
+    if model.shape == "cylinder":
+        return fcl.Cylinder(model.radius, model.height)
+    return fcl.Box(*(2.0 * np.asarray(model.half_extents)).tolist())
+
+
+def _translation(offset: np.ndarray) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = offset
+    return t
+
+
+def _manager(objects: list[fcl.CollisionObject]) -> fcl.DynamicAABBTreeCollisionManager:
+    m = fcl.DynamicAABBTreeCollisionManager()
+    if objects:
+        m.registerObjects(objects)
+    m.setup()
+    return m
+
+
+class CollisionModel:
+    """Robot + gripper + table + scene objects, checked with python-fcl.
+
+    Usage: ``model = CollisionModel(catalogue); model.set_scene(scene); model.is_valid(q, opening_m)``.
+    """
+
+    def __init__(self, catalogue: Catalogue, tool_offset_m: float = TOOL_OFFSET_M):
+        self._catalogue = catalogue
+        self._flange_from_tip = flange_from_tip(tool_offset_m)
+        self._bodies: list[_Body] = []
+        for index, name in enumerate(LINK_NAMES):
+            lo, hi = (np.asarray(v, dtype=float) for v in LINK_BOXES[name])
+            half = (hi - lo) / 2.0
+            self._bodies.append(_Body(name, index, _translation((hi + lo) / 2.0), _box_object(half)))
+        for name, (centre, half) in zip(GRIPPER_BODY_NAMES, gripper_boxes(MAX_OPENING_M), strict=True):
+            link_from_box = self._flange_from_tip @ _translation(centre)
+            self._bodies.append(_Body(name, 6, link_from_box, _box_object(half)))
+        self._opening_m = MAX_OPENING_M
+        self._attached: _Body | None = None
+        table = fcl.CollisionObject(fcl.Box(*TABLE_SIZE_M), fcl.Transform(np.eye(3), np.asarray(TABLE_CENTRE_M)))
+        self._env: dict[str, fcl.CollisionObject] = {TABLE_NAME: table}
+        self._scene = Scene()
+        self._rebuild_managers()
+
+    # ----------------------------------------------------------------- scene and attachment
+    def set_scene(self, scene: Scene) -> None:
+        """Replace the environment objects (the table stays). Unknown catalogue names raise KeyError."""
+        env = {TABLE_NAME: self._env[TABLE_NAME]}
+        for obj in scene.objects:
+            t = obj.world_from_object
+            env[obj.name] = fcl.CollisionObject(
+                _model_geometry(self._catalogue.get(obj.name)), fcl.Transform(t[:3, :3], t[:3, 3])
+            )
+        for k, (centre, half) in enumerate(scene.unknown):
+            env[f"unknown_{k}"] = fcl.CollisionObject(
+                fcl.Box(*(2.0 * np.asarray(half, dtype=float)).tolist()), fcl.Transform(np.eye(3), np.asarray(centre))
+            )
+        self._env = env
+        self._scene = scene
+        self._attached = None
+        self._rebuild_managers()
+
+    @property
+    def environment_names(self) -> list[str]:
+        return list(self._env)
+
+    @property
+    def attached_name(self) -> str | None:
+        return None if self._attached is None else self._attached.name[len(ATTACHED_PREFIX) :]
+
+    def attach(self, object_name: str, q: np.ndarray) -> None:
+        """Carry scene object ``object_name`` rigidly with link 6 from configuration ``q`` on.
+
+        The object leaves the environment and joins the robot bodies (checked against the
+        environment and base_link .. link_3, never against the gripper holding it).
+        """
+        model = self._catalogue.get(object_name)
+        world_from_object = self._scene.get(object_name).world_from_object
+        link6_from_object = np.linalg.inv(link_transforms(q)[6]) @ world_from_object
+        obj = fcl.CollisionObject(_model_geometry(model), fcl.Transform())
+        self._attached = _Body(ATTACHED_PREFIX + object_name, 6, link6_from_object, obj)
+        self._rebuild_managers()
+
+    def detach(self) -> None:
+        """Drop the attached object (it is not put back into the environment)."""
+        self._attached = None
+        self._rebuild_managers()
+
+    def _group_name(self, body: _Body) -> str:
+        return ATTACHED if body is self._attached else body.name
+
+    def _self_collision_pairs(self) -> list[tuple[_Body, _Body]]:
+        bodies = self._robot_bodies()
+        return [
+            (a, b)
+            for ga, gb in SELF_COLLISION_GROUPS
+            for a in bodies
+            if self._group_name(a) in ga
+            for b in bodies
+            if b.name in gb
+        ]
+
+    def _robot_bodies(self) -> list[_Body]:
+        return self._bodies + ([self._attached] if self._attached is not None else [])
+
+    def _rebuild_managers(self) -> None:
+        bodies = self._robot_bodies()
+        self._robot_manager = _manager([b.obj for b in bodies])
+        self._self_managers = [
+            (
+                _manager([b.obj for b in bodies if self._group_name(b) in ga]),
+                _manager([b.obj for b in bodies if b.name in gb]),
+            )
+            for ga, gb in SELF_COLLISION_GROUPS
+        ]
+        self._env_managers: dict[frozenset[str], fcl.DynamicAABBTreeCollisionManager] = {}
+        self._link_index = np.array([b.link for b in bodies])
+        self._link_from_body = np.stack([b.link_from_body for b in bodies])
+        # base_link never moves: place it once, update the others on every check.
+        self._moving = [(k, b.obj) for k, b in enumerate(bodies) if b.link != 0]
+        base = bodies[0]
+        base.obj.setRotation(base.link_from_body[:3, :3].copy())
+        base.obj.setTranslation(base.link_from_body[:3, 3].copy())
+
+    def _env_manager(self, ignore: Iterable[str]) -> fcl.DynamicAABBTreeCollisionManager:
+        key = frozenset(ignore)
+        if self.attached_name is not None:
+            key = key | {self.attached_name}
+        manager = self._env_managers.get(key)
+        if manager is None:
+            manager = _manager([o for n, o in self._env.items() if n not in key])
+            self._env_managers[key] = manager
+        return manager
+
+    def _set_opening(self, opening_m: float) -> None:
+        opening_m = min(max(float(opening_m), 0.0), MAX_OPENING_M)
+        if opening_m == self._opening_m:
+            return
+        for k, (centre, _half) in enumerate(gripper_boxes(opening_m)):
+            self._link_from_body[len(LINK_NAMES) + k] = self._flange_from_tip @ _translation(centre)
+        self._opening_m = opening_m
+
+    # ----------------------------------------------------------------- checks
+    def _place(self, q: np.ndarray, opening_m: float) -> np.ndarray:
+        """Move every robot body to configuration ``q``; returns (B, 4, 4) world_from_body."""
+        self._set_opening(opening_m)
+        world_from_body = link_transforms(q)[self._link_index] @ self._link_from_body
+        rotations = world_from_body[:, :3, :3].copy()
+        translations = world_from_body[:, :3, 3].copy()
+        for k, obj in self._moving:
+            obj.setRotation(rotations[k])
+            obj.setTranslation(translations[k])
+        return world_from_body
+
+    def is_valid(self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
+        """True when the robot at ``q`` (6,) radians with the given finger opening (metres) touches
+        nothing: environment bodies except those named in ``ignore``, and the checked self pairs."""
+        self._place(q, opening_m)
+        self._robot_manager.update()
+        data = fcl.CollisionData()
+        self._robot_manager.collide(self._env_manager(ignore), data, fcl.defaultCollisionCallback)
+        if data.result.is_collision:
+            return False
+        for manager_a, manager_b in self._self_managers:
+            manager_a.update()
+            manager_b.update()
+            data = fcl.CollisionData()
+            manager_a.collide(manager_b, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                return False
+        return True
+
+    def is_valid_many(self, qs: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
+        """True when every configuration of ``qs`` (N, 6) is valid (stops at the first collision)."""
+        return self.first_invalid(qs, opening_m, ignore) < 0
+
+    def first_invalid(self, qs: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> int:
+        """Index of the first configuration of ``qs`` (N, 6) in collision, or -1 when all are valid."""
+        ignore = tuple(ignore)
+        for k, q in enumerate(np.asarray(qs, dtype=float).reshape(-1, 6)):
+            if not self.is_valid(q, opening_m, ignore):
+                return k
+        return -1
+
+    def validity_fn(self, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> Callable[[np.ndarray], bool]:
+        """A ``q -> bool`` closure for planners, bound to one opening and ignore set."""
+        ignore = tuple(ignore)
+
+        def is_valid_fn(q: np.ndarray) -> bool:
+            return self.is_valid(q, opening_m, ignore)
+
+        return is_valid_fn
+
+    def check(
+        self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = (), padding_m: float = 0.0
+    ) -> CollisionReport:
+        """Every colliding pair at ``q``: (robot body, environment or robot body) names.
+
+        With ``padding_m`` > 0 a pair also counts when its distance is below ``padding_m`` metres.
+        """
+        if padding_m < 0:
+            raise ValueError(f"padding_m must be >= 0, got {padding_m}")
+        self._place(q, opening_m)
+        ignore = set(ignore) | ({self.attached_name} if self.attached_name else set())
+        bodies = self._robot_bodies()
+        candidates = [(b.name, b.obj, n, o) for b in bodies for n, o in self._env.items() if n not in ignore]
+        candidates += [(a.name, a.obj, b.name, b.obj) for a, b in self._self_collision_pairs()]
+        pairs = []
+        for name_a, obj_a, name_b, obj_b in candidates:
+            if padding_m > 0:
+                hit = fcl.distance(obj_a, obj_b, fcl.DistanceRequest(), fcl.DistanceResult()) < padding_m
+            else:
+                hit = fcl.collide(obj_a, obj_b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+            if hit:
+                pairs.append((name_a, name_b))
+        return CollisionReport(bool(pairs), pairs)
+
+    def body_transforms(self, q: np.ndarray, opening_m: float = MAX_OPENING_M) -> dict[str, np.ndarray]:
+        """world_from_body (4, 4) of every robot body at ``q`` (for markers and debugging)."""
+        world_from_body = self._place(q, opening_m)
+        return {b.name: t for b, t in zip(self._robot_bodies(), world_from_body, strict=True)}

@@ -1,0 +1,274 @@
+"""Joint-space motion planning (OMPL RRTConnect), straight Cartesian lines and time parameterisation.
+
+- plan_joint_path: the straight joint-space segment first (checked every ``resolution_rad``), else
+  RRTConnect within the joint limits, OMPL's motion validator checking states every
+  ``resolution_rad`` radians of Euclidean joint distance, then deterministic step-bounded
+  simplification (rope shortcut, vertex reduction, close-vertex collapse) and a final re-check of
+  the whole interpolated path. The OMPL RNG is seeded with ``seed + 1`` (OMPL refuses seed 0).
+- plan_cartesian_line: tip poses every ``step_m`` metres on the line (slerp for the rotation), IK
+  solution closest to the previous configuration, rejected when any joint jumps more than
+  ``max_joint_jump_rad``; every joint segment is collision-checked at ``resolution_rad``;
+  fraction = reached length / line length.
+- time_parameterise: per-segment duration = max_j |dq_j| / (v_max_j * speed_fraction) * time_scale
+  (constant velocity per segment, seconds).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from od_grasp_planner.kinematics import inverse_kinematics, within_limits
+from od_grasp_planner.robot_description import JOINT_LOWER, JOINT_MAX_VELOCITY, JOINT_UPPER, TOOL_OFFSET_M
+from od_grasp_planner.transforms import matrix_to_quaternion, quaternion_to_matrix
+
+DEFAULT_RESOLUTION_RAD = math.radians(1.5)
+LIMIT_SNAP_RAD = 1e-6
+
+ValidityFn = Callable[[np.ndarray], bool]
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """A joint path (m, 6) radians from start to goal (waypoints, not densely interpolated)."""
+
+    success: bool
+    path: np.ndarray
+    reason: str
+    planning_time_s: float
+
+
+@dataclass(frozen=True)
+class CartesianPath:
+    """Joint configurations (k, 6) along a tip line, starting at q_start; ``fraction`` in [0, 1]."""
+
+    path: np.ndarray
+    fraction: float
+    reason: str = ""
+
+
+def _joint_vector(q: np.ndarray, what: str) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (6,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"{what} must be 6 finite joint values (radians), got shape {q.shape}")
+    return q
+
+
+def interpolate_joint_path(path: np.ndarray, max_step_rad: float = DEFAULT_RESOLUTION_RAD) -> np.ndarray:
+    """Densify a joint path so no joint moves more than ``max_step_rad`` between rows.
+
+    Args:
+        path: (m, 6) waypoints, radians (m >= 1).
+        max_step_rad: largest per-joint change between consecutive rows, radians (> 0).
+    Returns:
+        (M, 6) with every original waypoint kept, M >= m.
+    """
+    p = np.asarray(path, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 6 or p.shape[0] < 1:
+        raise ValueError(f"path must have shape (m, 6) with m >= 1, got {p.shape}")
+    if not max_step_rad > 0:
+        raise ValueError(f"max_step_rad must be positive, got {max_step_rad}")
+    if p.shape[0] == 1:
+        return p.copy()
+    steps = np.maximum(1, np.ceil(np.abs(np.diff(p, axis=0)).max(axis=1) / max_step_rad).astype(int))
+    seg = np.repeat(np.arange(len(steps)), steps)
+    frac = np.concatenate([np.arange(n) / n for n in steps])
+    dense = p[seg] + frac[:, None] * (p[seg + 1] - p[seg])
+    return np.vstack([dense, p[-1:]])
+
+
+def path_is_valid(path: np.ndarray, is_valid_fn: ValidityFn, resolution_rad: float = DEFAULT_RESOLUTION_RAD) -> bool:
+    """True when every state of the path interpolated at ``resolution_rad`` passes ``is_valid_fn``."""
+    return all(is_valid_fn(q) for q in interpolate_joint_path(path, resolution_rad))
+
+
+def time_parameterise(
+    path: np.ndarray,
+    max_velocity: np.ndarray = JOINT_MAX_VELOCITY,
+    time_scale: float = 1.0,
+    speed_fraction: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times for a joint path at constant velocity per segment.
+
+    Args:
+        path: (m, 6) radians.
+        max_velocity: (6,) joint speed limits, rad/s.
+        time_scale: multiplies every duration (2.0 = twice as slow).
+        speed_fraction: fraction of ``max_velocity`` used, in (0, 1].
+    Returns:
+        times (m,) seconds from 0, positions (m, 6) (a copy of the path).
+    """
+    p = np.asarray(path, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 6 or p.shape[0] < 1:
+        raise ValueError(f"path must have shape (m, 6) with m >= 1, got {p.shape}")
+    if not (0 < speed_fraction <= 1) or not time_scale > 0:
+        raise ValueError(f"need 0 < speed_fraction <= 1 and time_scale > 0, got {speed_fraction}, {time_scale}")
+    v = np.asarray(max_velocity, dtype=float) * speed_fraction
+    durations = (np.abs(np.diff(p, axis=0)) / v).max(axis=1, initial=0.0) * time_scale
+    return np.concatenate([[0.0], np.cumsum(durations)]), p.copy()
+
+
+def _snap_to_limits(q: np.ndarray) -> np.ndarray | None:
+    """q clipped into the limits when within LIMIT_SNAP_RAD of them, else None when outside."""
+    if not within_limits(q, LIMIT_SNAP_RAD):
+        return None
+    return np.clip(q, JOINT_LOWER, JOINT_UPPER)
+
+
+def _ompl_path(
+    start: np.ndarray,
+    goal: np.ndarray,
+    is_valid_fn: ValidityFn,
+    time_limit_s: float,
+    seed: int,
+    resolution_rad: float,
+) -> tuple[np.ndarray | None, str]:
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)
+    space = ob.RealVectorStateSpace(6)
+    bounds = ob.RealVectorBounds(6)
+    for i in range(6):
+        bounds.setLow(i, float(JOINT_LOWER[i]))
+        bounds.setHigh(i, float(JOINT_UPPER[i]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: bool(is_valid_fn(np.array([s[0], s[1], s[2], s[3], s[4], s[5]]))))
+    si.setStateValidityCheckingResolution(resolution_rad / space.getMaximumExtent())
+    si.setup()
+    start_state, goal_state = si.allocState(), si.allocState()
+    for i in range(6):
+        start_state[i] = float(start[i])
+        goal_state[i] = float(goal[i])
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start_state, goal_state)
+    planner = og.RRTConnect(si)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    status = planner.solve(float(time_limit_s))
+    if not pdef.hasExactSolution():
+        return None, f"RRTConnect found no path within {time_limit_s:.2f} s ({status.asString()})"
+    path = pdef.getSolutionPath()
+    simplifier = og.PathSimplifier(si)
+    simplifier.ropeShortcutPath(path)
+    simplifier.reduceVertices(path)
+    simplifier.collapseCloseVertices(path)
+    simplifier.ropeShortcutPath(path)
+    states = [path.getState(k) for k in range(path.getStateCount())]
+    return np.array([[s[i] for i in range(6)] for s in states]), ""
+
+
+def plan_joint_path(
+    q_start: np.ndarray,
+    q_goal: np.ndarray,
+    is_valid_fn: ValidityFn,
+    time_limit_s: float = 1.0,
+    seed: int = 0,
+    resolution_rad: float = DEFAULT_RESOLUTION_RAD,
+    try_direct: bool = True,
+) -> MotionPlan:
+    """Collision-free joint path from ``q_start`` to ``q_goal`` (both (6,) radians).
+
+    Args:
+        is_valid_fn: q (6,) -> True when collision free.
+        time_limit_s: RRTConnect time budget, seconds.
+        seed: OMPL RNG seed (same seed, same inputs -> same path).
+        resolution_rad: collision-check spacing along motions, radians.
+        try_direct: first check the straight joint-space segment.
+    Returns:
+        MotionPlan; on failure ``success`` is False, ``path`` is (0, 6) and ``reason`` says why.
+    """
+    t0 = time.perf_counter()
+    start, goal = _joint_vector(q_start, "q_start"), _joint_vector(q_goal, "q_goal")
+
+    def fail(reason: str) -> MotionPlan:
+        return MotionPlan(False, np.zeros((0, 6)), reason, time.perf_counter() - t0)
+
+    start, goal = _snap_to_limits(start), _snap_to_limits(goal)
+    if start is None or goal is None:
+        return fail(f"{'start' if start is None else 'goal'} configuration is outside the joint limits")
+    if not is_valid_fn(start):
+        return fail("start configuration is in collision")
+    if not is_valid_fn(goal):
+        return fail("goal configuration is in collision")
+    direct = np.stack([start, goal])
+    if try_direct and path_is_valid(direct, is_valid_fn, resolution_rad):
+        return MotionPlan(True, direct, "direct joint-space segment", time.perf_counter() - t0)
+    path, reason = _ompl_path(start, goal, is_valid_fn, time_limit_s, seed, resolution_rad)
+    if path is None:
+        return fail(reason)
+    path[0], path[-1] = start, goal
+    if not path_is_valid(path, is_valid_fn, resolution_rad):
+        return fail("RRTConnect path failed the final dense collision re-check")
+    return MotionPlan(True, path, "RRTConnect", time.perf_counter() - t0)
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
+    dot = float(np.dot(q0, q1))
+    if dot < 0:
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        q = q0 + s * (q1 - q0)
+        return q / np.linalg.norm(q)
+    theta = math.acos(dot)
+    return (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+
+
+def plan_cartesian_line(
+    q_start: np.ndarray,
+    world_from_tip_start: np.ndarray,
+    world_from_tip_end: np.ndarray,
+    is_valid_fn: ValidityFn,
+    step_m: float = 0.005,
+    max_joint_jump_rad: float = 0.3,
+    resolution_rad: float = DEFAULT_RESOLUTION_RAD,
+    tool_offset_m: float = TOOL_OFFSET_M,
+) -> CartesianPath:
+    """Follow the straight tip line from start to end, staying on q_start's IK branch.
+
+    Args:
+        q_start: (6,) radians at (or near) world_from_tip_start.
+        world_from_tip_start, world_from_tip_end: (4, 4) tip poses, world frame.
+        is_valid_fn: q (6,) -> True when collision free (checked along every joint segment).
+        step_m: spacing of the tip poses along the line, metres.
+        max_joint_jump_rad: largest per-joint change allowed between consecutive poses.
+    Returns:
+        CartesianPath with path (k, 6) (first row q_start), fraction of the line reached, and
+        the reason the line stopped early ("" when complete).
+    """
+    q_prev = _joint_vector(q_start, "q_start")
+    a, b = np.asarray(world_from_tip_start, dtype=float), np.asarray(world_from_tip_end, dtype=float)
+    if a.shape != (4, 4) or b.shape != (4, 4) or not step_m > 0:
+        raise ValueError("tip poses must be (4, 4) transforms and step_m positive")
+    length = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+    n = max(1, math.ceil(length / step_m))
+    qa, qb = matrix_to_quaternion(a[:3, :3]), matrix_to_quaternion(b[:3, :3])
+    path = [q_prev]
+    reason = ""
+    for k in range(1, n + 1):
+        s = k / n
+        pose = np.eye(4)
+        pose[:3, :3] = quaternion_to_matrix(_slerp(qa, qb, s))
+        pose[:3, 3] = a[:3, 3] + s * (b[:3, 3] - a[:3, 3])
+        sols = inverse_kinematics(pose, tool_offset_m, q_ref=q_prev)
+        if len(sols) == 0:
+            reason = f"no IK solution at {s * length:.3f} m along the line"
+            break
+        q = sols[0]
+        if np.abs(q - q_prev).max() > max_joint_jump_rad:
+            reason = f"joint jump of {np.abs(q - q_prev).max():.2f} rad at {s * length:.3f} m (IK branch change)"
+            break
+        if not path_is_valid(np.stack([q_prev, q]), is_valid_fn, resolution_rad):
+            reason = f"collision at {s * length:.3f} m along the line"
+            break
+        path.append(q)
+        q_prev = q
+    fraction = (len(path) - 1) / n
+    return CartesianPath(np.array(path), float(fraction), reason)
