@@ -1,0 +1,45 @@
+# Perception parameters (od_perception.perception_params.PerceptionParams holds the same defaults).
+# World frame = robot base frame; metres (_m), degrees (_deg), radians (_rad).
+perception_node:
+  ros__parameters:
+    # Workspace crop (world frame): x within [min, max], |y| <= y_half, z below z_max.
+    workspace_x_min_m: 0.40
+    workspace_x_max_m: 0.90
+    workspace_y_half_m: 0.25
+    workspace_z_max_m: 0.50
+    # Table: RANSAC plane among points within search_height of the nominal top surface.
+    table_top_z_m: 0.02           # nominal table top height
+    table_search_height_m: 0.03   # only points this close to the nominal top are plane candidates
+    table_distance_m: 0.004       # RANSAC inlier distance
+    table_min_inliers: 200        # fewer inliers (after downsampling) = no table
+    table_max_tilt_deg: 10.0      # plane normal at most this far from vertical
+    table_margin_m: 0.006         # points higher than this above the plane are object points
+    require_table: true           # no table plane -> empty result with a warning
+    min_cloud_points: 50          # fewer points in the workspace -> empty result with a warning
+    # Downsampling, normals, smooth segments.
+    voxel_m: 0.004                # voxel edge of the downsampled cloud
+    normal_neighbours: 12         # k nearest neighbours for normals and surface variation
+    segment_radius_m: 0.01        # neighbours farther apart are never joined
+    segment_max_angle_deg: 20.0   # neighbours whose normals differ more are not joined
+    segment_max_variation: 0.05   # surface variation above this = edge point (joins nothing)
+    segment_min_points: 15        # smaller segments seed no pose guesses
+    # Models and pose guesses.
+    model_spacing_m: 0.004        # model surface sample spacing (ICP target, visibility test)
+    radius_tolerance_m: 0.006     # fitted cylinder radius vs a model's radius
+    length_slack_m: 0.015         # visible extent may exceed a model's size by this
+    hypotheses_per_model: 4       # best initial guesses per model refined by ICP each round
+    # Scoring and acceptance.
+    inlier_distance_m: 0.004      # observed point this close to the model surface = inlier
+    explained_distance_m: 0.008   # accepted object claims observed points this close
+    visibility_cell_rad: 0.003    # viewing-direction cell of the free-space test
+    visibility_tolerance_m: 0.006 # range tolerance of the free-space test
+    violation_weight: 1.5         # score = inliers - weight * (free-space, below-table, overlap violations)
+    min_inliers: 30               # an object needs at least this many inlier points
+    min_fitness: 0.7              # supported / (supported + violating) visible model samples
+    max_inlier_rmse_m: 0.003      # RMS inlier distance of an accepted object
+    # Unrecognised clusters.
+    unknown_cluster_eps_m: 0.01   # DBSCAN radius over the unexplained points
+    unknown_min_points: 40        # smaller unexplained clusters are ignored
+    unknown_extend_to_table: true # an unknown box reaches down to the table plane
+    # Camera centre (world frame) for normal orientation and the free-space test.
+    camera_position_m: [0.35, 0.0, 0.80]

@@ -1,0 +1,160 @@
+"""Score pose hypotheses against the observed cloud and pick at most one pose per object, greedily.
+
+Score of model m at pose T (counts of points, the observed cloud and the model samples having about
+the same spacing):
+
+    score = n_in - w (n_free + n_below + n_overlap)
+
+- n_in: observed points not yet claimed by an accepted object whose distance to the posed surface
+  is below ``inlier_distance_m`` (exact primitive distance, object_models.signed_distance);
+- n_free: camera-facing model samples where the camera saw through (visibility.RangeImage);
+- n_below: camera-facing samples more than the visibility tolerance below the table plane;
+- n_overlap: model samples inside an already accepted object by more than that tolerance.
+
+fitness = n_supported / (n_supported + n_free + n_below); inlier RMSE over the inliers (metres).
+Greedy selection: each round, for every model not yet used, the best ``hypotheses_per_model``
+guesses (by score at the guess) are refined by ICP (registration.refine_pose_icp) on the
+unclaimed observed points near them and re-scored; the best refined hypothesis over all models is
+accepted when n_in >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it claims
+the points within ``explained_distance_m``. Rounds end when nothing is acceptable. Each catalogue
+object is unique, so an accepted model leaves the pool (the constraint that an assignment solver
+would enforce), and later objects are scored only on what the earlier ones leave unexplained.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from od_perception.cloud_preprocessing import TablePlane
+from od_perception.object_models import ModelCloud, signed_distance
+from od_perception.perception_params import PerceptionParams
+from od_perception.pose_hypotheses import Hypothesis
+from od_perception.registration import refine_pose_icp
+from od_perception.visibility import RangeImage
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Score of one posed model (see module docstring)."""
+
+    score: float
+    n_inliers: int
+    fitness: float
+    inlier_rmse_m: float
+    local_index: np.ndarray
+    local_distance: np.ndarray
+
+
+@dataclass(frozen=True)
+class Selected:
+    """An accepted object: name, 4x4 world_from_object and its evaluation."""
+
+    name: str
+    world_from_object: np.ndarray
+    evaluation: Evaluation
+
+
+class HypothesisScorer:
+    """Evaluates posed models against the observed object points (world frame, metres)."""
+
+    def __init__(
+        self,
+        points: np.ndarray,
+        range_image: RangeImage,
+        table: TablePlane,
+        models: dict[str, ModelCloud],
+        params: PerceptionParams,
+    ):
+        self.points = points
+        self.tree = cKDTree(points) if len(points) else None
+        self.range_image = range_image
+        self.table = table
+        self.models = models
+        self.params = params
+        self.camera = range_image.camera
+        self.claimed = np.zeros(len(points), dtype=bool)
+        self.accepted: list[Selected] = []
+
+    def local_points(self, name: str, world_from_object: np.ndarray) -> np.ndarray:
+        """Indices of observed points within the model's bounding sphere (+ 1 cm) of its centre."""
+        if self.tree is None:
+            return np.zeros(0, dtype=int)
+        bound = float(np.linalg.norm(self.models[name].model.half_extents)) + 0.01
+        return np.asarray(self.tree.query_ball_point(world_from_object[:3, 3], bound), dtype=int)
+
+    def evaluate(self, name: str, world_from_object: np.ndarray) -> Evaluation:
+        """Evaluation of model ``name`` at ``world_from_object`` given the objects accepted so far."""
+        p = self.params
+        cloud = self.models[name]
+        rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
+        idx = self.local_points(name, world_from_object)
+        dist = cloud.distance((self.points[idx] - t) @ rot) if len(idx) else np.zeros(0)
+        inlier = (dist < p.inlier_distance_m) & ~self.claimed[idx]
+        n_in = int(inlier.sum())
+        rmse = float(np.sqrt(np.mean(dist[inlier] ** 2))) if n_in else np.inf
+        visible, _ = cloud.visible_samples(world_from_object, self.camera)
+        cls = self.range_image.classify(visible, p.visibility_tolerance_m)
+        below = self.table.height(visible) < -p.visibility_tolerance_m
+        n_sup = int(np.sum((cls == 0) & ~below))
+        n_free = int(np.sum((cls == 2) & ~below))
+        n_below = int(below.sum())
+        n_overlap = 0
+        if self.accepted:
+            samples = cloud.points @ rot.T + t
+            for other in self.accepted:
+                o = other.world_from_object
+                inside = signed_distance(self.models[other.name].model, (samples - o[:3, 3]) @ o[:3, :3])
+                n_overlap += int(np.sum(inside < -p.visibility_tolerance_m))
+        fitness = n_sup / max(n_sup + n_free + n_below, 1)
+        score = n_in - p.violation_weight * (n_free + n_below + n_overlap)
+        return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
+
+    def is_acceptable(self, ev: Evaluation) -> bool:
+        p = self.params
+        return ev.n_inliers >= p.min_inliers and ev.fitness >= p.min_fitness and ev.inlier_rmse_m <= p.max_inlier_rmse_m
+
+    def accept(self, name: str, world_from_object: np.ndarray, ev: Evaluation) -> None:
+        """Record an accepted object and claim the observed points it explains."""
+        self.accepted.append(Selected(name, world_from_object, ev))
+        self.claimed[ev.local_index[ev.local_distance < self.params.explained_distance_m]] = True
+
+    def refine(self, name: str, world_from_object: np.ndarray) -> np.ndarray:
+        """ICP of the unclaimed observed points near the hypothesis onto the model."""
+        idx = self.local_points(name, world_from_object)
+        idx = idx[~self.claimed[idx]]
+        return refine_pose_icp(self.models[name], self.points[idx], world_from_object, self.camera)
+
+
+def select_objects(
+    scorer: HypothesisScorer, hypotheses: list[Hypothesis], max_objects: int | None = None
+) -> list[Selected]:
+    """Greedy hypothesis selection (see module docstring); returns the accepted objects in order."""
+    by_model: dict[str, list[tuple[float, int]]] = {}
+    for i, h in enumerate(hypotheses):
+        by_model.setdefault(h.name, []).append((scorer.evaluate(h.name, h.world_from_object).score, i))
+    for ranked in by_model.values():
+        ranked.sort(key=lambda s: -s[0])
+    refined: dict[int, tuple[np.ndarray, int]] = {}
+    k = scorer.params.hypotheses_per_model
+    limit = max_objects if max_objects is not None else len(by_model)
+    while by_model and len(scorer.accepted) < limit:
+        best: tuple[Evaluation, str, np.ndarray] | None = None
+        for name, ranked in by_model.items():
+            for _, i in ranked[:k]:
+                h = hypotheses[i]
+                n_claimed = int(scorer.claimed[scorer.local_points(name, h.world_from_object)].sum())
+                if i not in refined or refined[i][1] != n_claimed:
+                    refined[i] = (scorer.refine(name, h.world_from_object), n_claimed)
+                pose = refined[i][0]
+                ev = scorer.evaluate(name, pose)
+                if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
+                    best = (ev, name, pose)
+        if best is None:
+            break
+        ev, name, pose = best
+        scorer.accept(name, pose, ev)
+        del by_model[name]
+    return scorer.accepted

@@ -1,0 +1,201 @@
+"""Object ids and poses from a depth point cloud: the perception pipeline (no ROS).
+
+points (N, 3), world frame, metres
+ -> crop to the workspace box, voxel downsample (cloud_preprocessing)
+ -> RANSAC table plane; object points = points more than table_margin_m above it
+ -> normals and surface variation (k neighbours), smooth segments (region growing)
+ -> per segment: plane and cylinder fits -> shape-aware initial poses (pose_hypotheses)
+ -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
+    catalogue object (object_selection); clusters that merge touching objects are explained by
+    several models in turn
+ -> unexplained points: DBSCAN clusters of at least unknown_min_points -> unknown boxes
+ -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
+
+Expected failures (empty cloud, too few points, no table) give an empty result with a warning;
+a cloud of the wrong shape raises ValueError.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import open3d as o3d
+
+from od_grasp_planner.object_catalogue import Catalogue
+from od_grasp_planner.scene_files import Scene, SceneObject
+from od_grasp_planner.transforms import matrix_to_pose
+from od_perception.cloud_preprocessing import (
+    TablePlane,
+    Workspace,
+    as_points,
+    cluster_points,
+    crop_to_workspace,
+    estimate_normals,
+    fit_table_plane,
+    smooth_segments,
+    voxel_downsample,
+)
+from od_perception.object_models import model_clouds
+from od_perception.object_selection import HypothesisScorer, Selected, select_objects
+from od_perception.perception_params import PerceptionParams
+from od_perception.pose_hypotheses import Hypothesis, cylinder_side_guesses, fit_segment, planar_guesses
+from od_perception.symmetry import canonical_transform
+from od_perception.visibility import RangeImage
+
+__all__ = ["PerceivedObject", "PerceptionParams", "PerceptionResult", "UnknownCluster", "estimate_objects"]
+
+_PLANE_RMS_M = 0.0015
+_CIRCLE_RMS_M = 0.002
+
+
+@dataclass(frozen=True)
+class PerceivedObject:
+    """A recognised catalogue object: world pose [x, y, z, qx, qy, qz, qw] (canonical modulo
+    symmetry), fitness (supported share of the camera-facing model surface) and inlier RMSE (m)."""
+
+    name: str
+    id: int
+    pose: np.ndarray
+    fitness: float
+    inlier_rmse_m: float
+    n_inliers: int = 0
+
+
+@dataclass(frozen=True)
+class UnknownCluster:
+    """Unrecognised points: world axis-aligned box (centre (3,), half extents (3,), metres)."""
+
+    centre: np.ndarray
+    half_extents: np.ndarray
+    n_points: int
+
+
+@dataclass
+class PerceptionResult:
+    """Objects, unknown clusters, warnings (empty when all went well) and wall time (s)."""
+
+    objects: list[PerceivedObject] = field(default_factory=list)
+    unknown: list[UnknownCluster] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    time_s: float = 0.0
+
+    def to_scene(self) -> Scene:
+        """Scene with the recognised objects and the unknown clusters as boxes."""
+        return Scene(
+            [SceneObject(o.name, np.array(o.pose)) for o in self.objects],
+            [(np.array(u.centre), np.array(u.half_extents)) for u in self.unknown],
+        )
+
+
+def _hypotheses(points: np.ndarray, normals: np.ndarray, segments: np.ndarray, catalogue: Catalogue,
+                params: PerceptionParams) -> list[Hypothesis]:
+    out: list[Hypothesis] = []
+    for s in range(int(segments.max()) + 1 if len(segments) else 0):
+        mask = segments == s
+        if mask.sum() < params.segment_min_points:
+            break  # segments are ordered by size
+        pts, nrm = points[mask], normals[mask]
+        fit = fit_segment(pts, nrm)
+        planar = fit.plane_rms_m <= _PLANE_RMS_M
+        curved = fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M and not planar
+        for model in catalogue:
+            poses: list[np.ndarray] = []
+            if planar:
+                poses = planar_guesses(model, pts, fit, params.length_slack_m)
+            elif curved and model.shape == "cylinder":
+                poses = cylinder_side_guesses(model, fit, params.radius_tolerance_m, params.length_slack_m)
+            out += [Hypothesis(model.name, p, s) for p in poses]
+    return out
+
+
+def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
+                      params: PerceptionParams) -> list[UnknownCluster]:
+    free = ~scorer.claimed
+    for sel in scorer.accepted:
+        t = sel.world_from_object
+        d = scorer.models[sel.name].distance((points - t[:3, 3]) @ t[:3, :3])
+        free &= d > params.explained_distance_m
+    rest = points[free]
+    if len(rest) < params.unknown_min_points:
+        return []
+    labels = cluster_points(rest, params.unknown_cluster_eps_m, 5)
+    out = []
+    for label in range(int(labels.max()) + 1 if len(labels) else 0):
+        cluster = rest[labels == label]
+        if len(cluster) < params.unknown_min_points:
+            continue
+        lo, hi = cluster.min(axis=0), cluster.max(axis=0)
+        if params.unknown_extend_to_table:
+            lo[2] = min(lo[2], -table.offset / table.normal[2])
+        out.append(UnknownCluster((lo + hi) / 2.0, (hi - lo) / 2.0, len(cluster)))
+    return out
+
+
+def estimate_objects(
+    points_world: np.ndarray,
+    catalogue: Catalogue,
+    params: PerceptionParams | None = None,
+    seed: int = 0,
+    camera_position: np.ndarray | None = None,
+) -> PerceptionResult:
+    """Recognise catalogue objects in a depth cloud.
+
+    Args:
+        points_world: (N, 3) points, world frame, metres (non-finite rows are dropped).
+        catalogue: the known objects (each appears at most once).
+        params: PerceptionParams (defaults = config/perception.yaml).
+        seed: seeds open3d's RANSAC, so equal inputs give equal results.
+        camera_position: (3,) camera centre, world frame (default params.camera_position_m).
+    Returns:
+        PerceptionResult; objects in acceptance order (best explained first).
+    Raises:
+        ValueError: ``points_world`` is not an (N, 3) array.
+    """
+    start = time.perf_counter()
+    params = params or PerceptionParams()
+    camera = np.asarray(camera_position if camera_position is not None else params.camera_position_m, dtype=float)
+    o3d.utility.random.seed(int(seed))
+    result = PerceptionResult()
+
+    def finish(warning: str | None = None) -> PerceptionResult:
+        if warning:
+            result.warnings.append(warning)
+        result.time_s = time.perf_counter() - start
+        return result
+
+    points = as_points(points_world)
+    if len(points) == 0:
+        return finish("empty cloud: no points to perceive")
+    ws = Workspace(params.workspace_x_min_m, params.workspace_x_max_m, params.workspace_y_half_m,
+                   params.table_top_z_m - params.table_search_height_m, params.workspace_z_max_m)
+    cropped = crop_to_workspace(points, ws)
+    if len(cropped) < params.min_cloud_points:
+        return finish(f"too few points in the workspace ({len(cropped)} < {params.min_cloud_points})")
+    down = voxel_downsample(cropped, params.voxel_m)
+    table = fit_table_plane(down, params.table_top_z_m, params.table_search_height_m, params.table_distance_m,
+                            params.table_min_inliers, params.table_max_tilt_deg)
+    if table is None:
+        if params.require_table:
+            return finish("no table: no horizontal plane near the table height")
+        result.warnings.append("no table plane found: using the nominal table height")
+        table = TablePlane(np.array([0.0, 0.0, 1.0]), -params.table_top_z_m, 0)
+    objects = down[table.height(down) > params.table_margin_m]
+    if len(objects) < params.min_inliers:
+        return finish()
+    normals, variation = estimate_normals(objects, camera, params.normal_neighbours)
+    segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
+                               params.segment_max_variation)
+    hypotheses = _hypotheses(objects, normals, segments, catalogue, params)
+    above = cropped[table.height(cropped) > -params.table_search_height_m]
+    scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad), table,
+                              model_clouds(catalogue, params.model_spacing_m), params)
+    selected: list[Selected] = select_objects(scorer, hypotheses)
+    for sel in selected:
+        model = catalogue.get(sel.name)
+        pose = matrix_to_pose(canonical_transform(model, sel.world_from_object))
+        ev = sel.evaluation
+        result.objects.append(PerceivedObject(model.name, model.id, pose, ev.fitness, ev.inlier_rmse_m, ev.n_inliers))
+    result.unknown = _unknown_clusters(objects, scorer, table, params)
+    return finish()

@@ -1,0 +1,185 @@
+"""Shape-aware initial pose guesses of catalogue objects from smooth surface segments.
+
+Each segment (points P, normals N, world frame, metres) is fitted two ways:
+
+- plane: centroid and the PCA eigenvector of least variance (oriented like the mean normal);
+  rms = sqrt(smallest eigenvalue);
+- cylinder side: the axis a is the eigenvector of least eigenvalue of sum n n^T (normals are
+  perpendicular to the axis); the points projected on the plane perpendicular to a get an algebraic
+  (Kasa) circle fit: minimise sum (x^2 + y^2 - 2 c . x - k)^2, r = sqrt(k + |c|^2).
+
+Guesses (4x4 world_from_object):
+
+- cylinder side of radius r, axial extent [t0, t1]: for each cylinder model with |r - r_m| within
+  tolerance and t1 - t0 <= h_m + slack, axis a, centre on the fitted axis with a cap at t0, at t1,
+  or the middle of the extent;
+- plane: for each box model and each face (object axis k along the outward normal), the face's
+  edges along the sides of the segment's minimum-area rectangle (both assignments), centred on the
+  rectangle or with a model corner on each rectangle corner (occluded or merged coplanar faces);
+  centre = face centre - n e_k. For each cylinder model whose cap can hold the segment: axis = n,
+  centre = rectangle centre - n h / 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from od_grasp_planner.object_catalogue import ObjectModel
+
+
+@dataclass(frozen=True)
+class SegmentFit:
+    """Geometry of one smooth segment."""
+
+    centroid: np.ndarray
+    plane_normal: np.ndarray
+    plane_rms_m: float
+    extent_m: float
+    axis: np.ndarray | None = None
+    axis_point: np.ndarray | None = None
+    radius_m: float = 0.0
+    circle_rms_m: float = np.inf
+    axial_range: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """An initial pose of a model, from segment ``segment``."""
+
+    name: str
+    world_from_object: np.ndarray
+    segment: int
+
+
+def frame_with_axis(axis: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """3x3 rotation whose z column is ``axis`` (x column from ``reference`` when not parallel)."""
+    z = axis / np.linalg.norm(axis)
+    ref = np.array([1.0, 0.0, 0.0]) if reference is None else np.asarray(reference, dtype=float)
+    if abs(np.dot(ref, z)) > 0.95 * np.linalg.norm(ref):
+        ref = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = ref - np.dot(ref, z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def fit_segment(points: np.ndarray, normals: np.ndarray) -> SegmentFit:
+    """Plane and cylinder fits of one segment ((N, 3) points and normals, N >= 3)."""
+    centroid = points.mean(axis=0)
+    centred = points - centroid
+    evals, evecs = np.linalg.eigh(centred.T @ centred / len(points))
+    normal = evecs[:, 0] if np.dot(evecs[:, 0], normals.mean(axis=0)) >= 0 else -evecs[:, 0]
+    extent = float(2.0 * np.sqrt(max(evals[2], 0.0)) * np.sqrt(3.0))
+    plane_rms = float(np.sqrt(max(evals[0], 0.0)))
+    n_evals, n_evecs = np.linalg.eigh(normals.T @ normals / len(normals))
+    if n_evals[1] < 0.02:  # normals all parallel: no curvature to fit a cylinder to
+        return SegmentFit(centroid, normal, plane_rms, extent)
+    axis = n_evecs[:, 0]
+    rot = frame_with_axis(axis)
+    xy = centred @ rot[:, :2]
+    a = np.column_stack([2 * xy, np.ones(len(xy))])
+    sol, *_ = np.linalg.lstsq(a, np.sum(xy**2, axis=1), rcond=None)
+    radius = float(np.sqrt(max(sol[2] + sol[0] ** 2 + sol[1] ** 2, 0.0)))
+    circle_rms = float(np.sqrt(np.mean((np.linalg.norm(xy - sol[:2], axis=1) - radius) ** 2)))
+    axis_point = centroid + rot[:, :2] @ sol[:2]
+    t = (points - axis_point) @ axis
+    axial = (float(t.min()), float(t.max()))
+    return SegmentFit(centroid, normal, plane_rms, extent, axis, axis_point, radius, circle_rms, axial)
+
+
+def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-area bounding rectangle of 2D points: centre (2,), unit axes (2, 2) rows, sizes (2,)."""
+    try:
+        hull = xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):
+        hull = xy
+    edges = np.diff(np.vstack([hull, hull[:1]]), axis=0)
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    if len(angles) == 0:
+        angles = np.zeros(1)
+    c, s = np.cos(angles), np.sin(angles)
+    u = np.stack([c, s], axis=1)
+    v = np.stack([-s, c], axis=1)
+    pu, pv = hull @ u.T, hull @ v.T
+    area = (pu.max(0) - pu.min(0)) * (pv.max(0) - pv.min(0))
+    b = int(np.argmin(area))
+    lo = np.array([pu[:, b].min(), pv[:, b].min()])
+    hi = np.array([pu[:, b].max(), pv[:, b].max()])
+    axes = np.stack([u[b], v[b]])
+    return axes.T @ ((lo + hi) / 2.0), axes, hi - lo
+
+
+def cylinder_side_guesses(model: ObjectModel, fit: SegmentFit, radius_tol_m: float, slack_m: float) -> list[np.ndarray]:
+    """Guesses for a cylinder model on a cylinder-side segment (empty when it cannot fit)."""
+    if fit.axis is None or abs(fit.radius_m - model.radius) > radius_tol_m:
+        return []
+    t0, t1 = fit.axial_range
+    if t1 - t0 > model.height + slack_m:
+        return []
+    axis = fit.axis if fit.axis[2] >= 0 else -fit.axis
+    sign = 1.0 if fit.axis[2] >= 0 else -1.0
+    t0, t1 = sorted((sign * t0, sign * t1))
+    rot = frame_with_axis(axis)
+    centres = {t0 + model.height / 2.0, t1 - model.height / 2.0, (t0 + t1) / 2.0}
+    return [_transform(rot, fit.axis_point + t * axis) for t in sorted(centres)]
+
+
+def planar_guesses(model: ObjectModel, points: np.ndarray, fit: SegmentFit, slack_m: float) -> list[np.ndarray]:
+    """Box-face and cylinder-cap guesses for ``model`` on a planar segment."""
+    n = fit.plane_normal
+    basis = frame_with_axis(n)
+    centre2, axes2, size2 = min_area_rectangle((points - fit.centroid) @ basis[:, :2])
+    u = basis[:, :2] @ axes2[0]
+    v = basis[:, :2] @ axes2[1]
+    centre = fit.centroid + basis[:, :2] @ centre2
+    if model.shape == "cylinder":
+        if size2.max() > 2 * model.radius + slack_m:
+            return []
+        return [_transform(frame_with_axis(n), centre - n * model.height / 2.0)]
+    half = np.asarray(model.half_extents)
+    out = []
+    for k in range(3):
+        i, j = [a for a in range(3) if a != k]
+        for du in (u, v):
+            rot = np.zeros((3, 3))
+            rot[:, k], rot[:, i] = n, du
+            rot[:, j] = np.cross(n, du)
+            if np.linalg.det(rot) < 0:
+                rot[:, j] *= -1.0
+            face_u, face_v = (half[i], half[j]) if du is u else (half[j], half[i])
+            if size2[0] > 2 * face_u + slack_m * 8 or size2[1] > 2 * face_v + slack_m * 8:
+                continue
+            face_centres = [centre]
+            if size2[0] < 2 * face_u - slack_m or size2[1] < 2 * face_v - slack_m or size2[0] > 2 * face_u + slack_m \
+                    or size2[1] > 2 * face_v + slack_m:
+                for su in (-1.0, 1.0):
+                    for sv in (-1.0, 1.0):
+                        corner = centre + su * size2[0] / 2 * u + sv * size2[1] / 2 * v
+                        face_centres.append(corner - su * face_u * u - sv * face_v * v)
+            out += [_transform(rot, fc - n * half[k]) for fc in face_centres]
+    return _dedupe_box(out, half)
+
+
+def _dedupe_box(poses: list[np.ndarray], half: np.ndarray) -> list[np.ndarray]:
+    """Drop guesses equal to an earlier one up to the box's symmetry (same centre, same axes)."""
+    kept: list[np.ndarray] = []
+    for p in poses:
+        same = False
+        for q in kept:
+            if np.linalg.norm(p[:3, 3] - q[:3, 3]) < 1e-3:
+                m = np.abs(q[:3, :3].T @ p[:3, :3])
+                perm = np.argmax(m, axis=0)
+                if np.all(m.max(axis=0) > 0.99) and np.allclose(half[perm], half, atol=1e-4):
+                    same = True
+                    break
+        if not same:
+            kept.append(p)
+    return kept
+
+
+def _transform(rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3], t[:3, 3] = rot, centre
+    return t

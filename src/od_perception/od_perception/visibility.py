@@ -1,0 +1,90 @@
+"""Free-space test of a hypothesised surface against the observed cloud, seen from the camera.
+
+The observed points are binned by viewing direction from the camera centre c (world frame): a
+direction d = (p - c) / |p - c| gets tangent-plane coordinates (d . x_c / d . z_c, d . y_c / d . z_c)
+in a frame whose z_c is the mean viewing direction, quantised in cells of ``cell_rad`` radians.
+Each cell keeps the smallest observed range r_obs (metres). A hypothesised surface point at range
+r in an observed cell is
+
+- supported when |r - r_obs| <= tol,
+- occluded (no evidence) when r > r_obs + tol: something nearer hides it,
+- violating when r < r_obs - tol: the camera saw through the place where it should be.
+
+Points in cells without observations count as unobserved (neither supporting nor violating).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class VisibilityCounts:
+    """Counts of hypothesised surface points by free-space class."""
+
+    supported: int
+    occluded: int
+    violating: int
+    unobserved: int
+
+
+class RangeImage:
+    """Minimum observed range per viewing-direction cell (see module docstring)."""
+
+    def __init__(self, points_world: np.ndarray, camera_position: np.ndarray, cell_rad: float):
+        if not cell_rad > 0:
+            raise ValueError(f"range image cell size must be positive, got {cell_rad!r} rad")
+        self.camera = np.asarray(camera_position, dtype=float).reshape(3)
+        self.cell = float(cell_rad)
+        rel = np.asarray(points_world, dtype=float) - self.camera
+        z = rel.mean(axis=0) if len(rel) else np.array([0.0, 0.0, -1.0])
+        z = z / np.linalg.norm(z) if np.linalg.norm(z) > 0 else np.array([0.0, 0.0, -1.0])
+        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = np.cross(z, helper)
+        x /= np.linalg.norm(x)
+        self.frame = np.stack([x, np.cross(z, x), z])
+        ij, rng, ok = self._cells(points_world)
+        ij, rng = ij[ok], rng[ok]
+        if len(ij) == 0:
+            self.origin = np.zeros(2, dtype=np.int64)
+            self.image = np.full((1, 1), np.inf)
+            return
+        self.origin = ij.min(axis=0)
+        shape = ij.max(axis=0) - self.origin + 1
+        self.image = np.full(tuple(shape), np.inf)
+        np.minimum.at(self.image, (ij[:, 0] - self.origin[0], ij[:, 1] - self.origin[1]), rng)
+
+    def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        local = (np.asarray(points, dtype=float).reshape(-1, 3) - self.camera) @ self.frame.T
+        rng = np.linalg.norm(local, axis=1)
+        front = local[:, 2] > 1e-6
+        depth = np.where(front, local[:, 2], 1.0)
+        ij = np.floor(local[:, :2] / depth[:, None] / self.cell).astype(np.int64)
+        return ij, rng, front
+
+    def observed_range(self, points: np.ndarray) -> np.ndarray:
+        """(N,) smallest observed range in each point's cell (inf where nothing was observed)."""
+        ij, _, front = self._cells(points)
+        k = ij - self.origin
+        inside = front & np.all(k >= 0, axis=1) & (k[:, 0] < self.image.shape[0]) & (k[:, 1] < self.image.shape[1])
+        out = np.full(len(k), np.inf)
+        out[inside] = self.image[k[inside, 0], k[inside, 1]]
+        return out
+
+    def classify(self, points: np.ndarray, tol_m: float) -> np.ndarray:
+        """(N,) class per point: 0 supported, 1 occluded, 2 violating, 3 unobserved."""
+        r = np.linalg.norm(np.asarray(points, dtype=float).reshape(-1, 3) - self.camera, axis=1)
+        r_obs = self.observed_range(points)
+        cls = np.full(len(r), 3, dtype=np.int8)
+        seen = np.isfinite(r_obs)
+        cls[seen & (r > r_obs + tol_m)] = 1
+        cls[seen & (r < r_obs - tol_m)] = 2
+        cls[seen & (np.abs(r - r_obs) <= tol_m)] = 0
+        return cls
+
+    def count(self, points: np.ndarray, tol_m: float) -> VisibilityCounts:
+        """VisibilityCounts of ``points`` (world frame, metres)."""
+        c = np.bincount(self.classify(points, tol_m), minlength=4)
+        return VisibilityCounts(int(c[0]), int(c[1]), int(c[2]), int(c[3]))
