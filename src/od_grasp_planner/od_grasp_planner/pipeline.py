@@ -182,7 +182,8 @@ def plan_table(
         plan.candidate = result.candidate
         plan.q_pregrasp, plan.q_grasp = result.q_pregrasp, result.q_grasp
         plan.path_to_pregrasp, plan.approach_path = result.path_to_pregrasp, result.approach_path
-        plan.reason = f"grasp {result.candidate.object_name} (grasp {result.candidate.grasp_id}) after {result.trials} trials"
+        c = result.candidate
+        plan.reason = f"grasp {c.object_name} (grasp {c.grasp_id}) after {result.trials} trials"
     else:
         plan.reason = f"no feasible grasp among {len(attempts)} candidates: {result.reason}"
     plan.timings_s["total"] = time.perf_counter() - t_start

@@ -56,7 +56,8 @@ def _summary(scene: Scene, plan: TablePlan) -> str:
         lines.append(f"no grasp: {plan.reason}")
     t = plan.timings_s
     lines.append(
-        "timings: " + ", ".join(f"{k} {t[k] * 1000:.1f} ms" for k in ("candidates", "obstruction", "order", "configuration"))
+        "timings: "
+        + ", ".join(f"{k} {t[k] * 1000:.1f} ms" for k in ("candidates", "obstruction", "order", "configuration"))
     )
     return "\n".join(lines)
 

@@ -1,0 +1,116 @@
+"""One benchmark run: a scene (random drop or published file) cleared headless by OD or GR.
+
+The same code path as the executor node: ``od_grasp_planner.clear_table.clear_table`` over a
+robot backend, here the in-process pybullet ``BulletBackend`` with ground-truth (or perceived)
+observations. Random scenes are drawn from a generator seeded by (seed, N, scene index), so OD and
+GR clear identical tables and a rerun reproduces every result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from od_grasp_planner.clear_table import ClearTableParams, clear_table
+from od_grasp_planner.object_catalogue import Catalogue
+from od_grasp_planner.pipeline import PlannerContext
+from od_grasp_planner.robot_description import HOME_JOINTS
+from od_grasp_planner.scene_files import Scene, format_scene, load_scene_file
+from od_grasp_sim.bullet_world import BulletWorld
+from od_grasp_sim.execution import BulletBackend
+from od_grasp_sim.scene_generation import generate_scene
+
+OBSERVE_MODES = ("ground_truth", "perception")
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Where a run's table comes from: a published file, or a random drop (N objects, index)."""
+
+    objects: int
+    index: int
+    path: Path | None = None
+
+    @property
+    def key(self) -> str:
+        return str(self.path) if self.path else f"random-{self.objects}-{self.index}"
+
+
+def scene_rng(seed: int, n_objects: int, index: int) -> np.random.Generator:
+    """The generator for one random scene: independent of run order and of the method."""
+    return np.random.default_rng([seed, n_objects, index])
+
+
+def prepare_world(spec: SceneSpec, catalogue: Catalogue, seed: int) -> tuple[BulletWorld, Scene]:
+    """A world with the robot at home and the scene's objects settled; returns it and the poses."""
+    world = BulletWorld(catalogue, seed=seed)
+    world.set_joint_positions(HOME_JOINTS)
+    if spec.path is not None:
+        world.load_scene(load_scene_file(spec.path, catalogue))
+        world.settle(max_s=2.0)
+        scene = world.object_poses()
+    else:
+        scene = generate_scene(world, spec.objects, scene_rng(seed, spec.objects, spec.index))
+    return world, scene
+
+
+def make_observer(world: BulletWorld, mode: str, seed: int):
+    """observe() -> Scene from ground truth, or from the simulated depth camera + perception."""
+    if mode == "ground_truth":
+        return world.object_poses
+    if mode != "perception":
+        raise ValueError(f"unknown observation mode {mode!r}; expected one of {OBSERVE_MODES}")
+    from od_grasp_sim.depth_camera import DepthCamera
+    from od_perception.pose_estimation import estimate_objects
+
+    camera = DepthCamera()
+    robot_ids = (world.robot.body_id,) if world.robot is not None else ()
+
+    def observe() -> Scene:
+        frame = camera.capture(world.client, exclude_body_ids=robot_ids)
+        return estimate_objects(frame.points_world, world.catalogue, seed=seed).to_scene()
+
+    return observe
+
+
+def run_scene(
+    spec: SceneSpec,
+    method: str,
+    context: PlannerContext,
+    seed: int = 0,
+    observe_mode: str = "ground_truth",
+    params: ClearTableParams | None = None,
+) -> dict:
+    """Clear one table; returns the per-scene record of results.json."""
+    t0 = time.perf_counter()
+    world, scene = prepare_world(spec, context.catalogue, seed)
+    try:
+        backend = BulletBackend(world)
+        result = clear_table(make_observer(world, observe_mode, seed), backend, context, method, params)
+    finally:
+        world.close()
+    t = result.planning_timings_s
+    return {
+        "scene": spec.key,
+        "method": method,
+        "objects": spec.objects,
+        "observe": observe_mode,
+        "total_objects": len(scene.objects),
+        "picked": len(result.picked),
+        "fallen": len(result.fallen),
+        "aborted": len(result.aborted),
+        "failed_grasps": result.failed_grasps,
+        "trials": result.trials,
+        "cleared": bool(result.success),
+        "timings_s": {k: float(t.get(k, 0.0)) for k in ("candidates", "obstruction", "order", "configuration")},
+        "execution_s": float(result.execution_time_s),
+        "wall_s": time.perf_counter() - t0,
+        "picked_names": list(result.picked),
+        "fallen_names": list(result.fallen),
+        "aborted_names": list(result.aborted),
+        "message": result.message,
+        "initial_scene": format_scene(scene),
+    }
