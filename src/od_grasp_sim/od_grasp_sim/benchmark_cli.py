@@ -85,8 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     lines = log_path.read_text().splitlines() if log_path.exists() else []
     runs = [json.loads(line) for line in lines if line.strip()]
     done = {(r["scene"], r["method"], r["observe"]) for r in runs}
-    jobs = [(s, m, args.seed, args.observe) for s in specs for m in args.methods if (s.key, m, args.observe) not in done]
     wanted = {(s.key, m, args.observe) for s in specs for m in args.methods}
+    jobs = [(s, m, args.seed, args.observe) for s in specs for m in args.methods
+            if (s.key, m, args.observe) not in done]
     print(f"od-bench: {len(wanted)} runs, {len(wanted) - len(jobs)} already in {log_path}", file=sys.stderr)
     t0 = time.monotonic()
     if jobs:
