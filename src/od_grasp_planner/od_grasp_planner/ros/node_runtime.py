@@ -1,0 +1,42 @@
+"""Run one node: rclpy.init, a MultiThreadedExecutor, clean exit on Ctrl-C / SIGTERM.
+
+Exit codes: 0 after a normal shutdown, 2 when the node could not start (e.g. invalid parameters:
+the reason is printed). rclpy's default signal handlers turn SIGINT and SIGTERM into a context
+shutdown, which ends ``spin`` with ExternalShutdownException; the executor is shut down before
+rclpy so that no executor thread outlives the context (that aborts the process).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+
+
+def run_node(make_node: Callable[[], Node], name: str, num_threads: int = 4, args: list[str] | None = None) -> int:
+    """Create the node with ``make_node()`` and spin it until shutdown; returns the exit code."""
+    rclpy.init(args=sys.argv if args is None else args)
+    try:
+        node = make_node()
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"[{name}] cannot start: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=num_threads)
+    executor.add_node(node)
+    node.get_logger().info(f"{name} ready")
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,10 @@
+# Parameters of sim_node (od_grasp_sim): pass with  --ros-args --params-file <this file>
+sim_node:
+  ros__parameters:
+    time_scale: 5.0            # simulated seconds per wall-clock second (1.0 = real time)
+    seed: 0                    # world random generator seed
+    num_objects: 0             # objects dropped at start-up (0 = wait for /od/sim/reset_scene)
+    joint_state_rate_hz: 50.0  # /joint_states rate, Hz
+    publish_cloud: true        # /camera/depth/points after each reset and motion (only with subscribers)
+    cloud_rate_hz: 0.0         # extra periodic clouds, Hz (0 = none)
+    gui: false                 # pybullet GUI (needs a display)
