@@ -131,6 +131,14 @@ class CollisionModel:
         self._rebuild_managers()
 
     @property
+    def catalogue(self) -> Catalogue:
+        return self._catalogue
+
+    @property
+    def scene(self) -> Scene:
+        return self._scene
+
+    @property
     def environment_names(self) -> list[str]:
         return list(self._env)
 

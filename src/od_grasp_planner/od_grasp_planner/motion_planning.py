@@ -50,6 +50,11 @@ class CartesianPath:
     fraction: float
     reason: str = ""
 
+    @property
+    def success(self) -> bool:
+        """True when the whole line is feasible."""
+        return self.fraction >= 1.0 - 1e-9
+
 
 def _joint_vector(q: np.ndarray, what: str) -> np.ndarray:
     q = np.asarray(q, dtype=float)

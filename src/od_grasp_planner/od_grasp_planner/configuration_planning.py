@@ -1,0 +1,238 @@
+"""Grasp configuration planning (Zhao et al. 2021, Algorithm 3) and the executor's other motions.
+
+Candidates are tried in the given order; each try is one motion-planning trial:
+1. IK of the pre-grasp tip pose (world_from_pregrasp), all solutions sorted by joint distance to the
+   start; solutions in collision (gripper at the candidate's opening + opening_margin_m) are skipped;
+2. for each remaining solution, the straight approach (APPROACH_DISTANCE_M along the tip x axis) by
+   plan_cartesian_line, checked over its whole length against everything, the target included (the
+   fingers are opened around it by construction; zero padding). The trial needs
+   fraction >= approach_min_fraction (0.7 as in the reference); the reached part is returned and
+   the fraction reported;
+3. a joint path from the start to that pre-grasp (straight segment first, else RRTConnect sharing
+   the trial's planning_time_limit_s).
+The first candidate passing all three is the result. Units: metres, radians, seconds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from od_grasp_planner.collision_model import TABLE_NAME, CollisionModel
+from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
+from od_grasp_planner.motion_planning import (
+    DEFAULT_RESOLUTION_RAD,
+    CartesianPath,
+    MotionPlan,
+    plan_cartesian_line,
+    plan_joint_path,
+)
+from od_grasp_planner.plan_types import GraspCandidate
+from od_grasp_planner.robot_description import MAX_OPENING_M
+
+_EMPTY = np.zeros((0, 6))
+
+
+@dataclass
+class ConfigurationParams:
+    """Settings of grasp configuration planning.
+
+    Attributes:
+        planning_time_limit_s: RRTConnect budget per trial (the reference: MoveIt, 1 s).
+        approach_min_fraction: least feasible share of the straight approach (reference: 0.7).
+        seed: OMPL seed; trial k uses seed + k, so runs repeat exactly.
+        max_trials: stop after this many trials in one call (0 = try every candidate).
+        max_trials_per_object: at most this many trials per object (0 = no limit).
+        opening_margin_m: added to a candidate's opening while moving and approaching (match the
+            executor's pre-grasp opening).
+        approach_step_m: tip spacing along straight lines, metres.
+        resolution_rad: collision-check spacing along joint motions, radians.
+    """
+
+    planning_time_limit_s: float = 1.0
+    approach_min_fraction: float = 0.7
+    seed: int = 0
+    max_trials: int = 0
+    max_trials_per_object: int = 0
+    opening_margin_m: float = 0.0
+    approach_step_m: float = 0.005
+    resolution_rad: float = DEFAULT_RESOLUTION_RAD
+
+
+@dataclass
+class ConfigurationResult:
+    """Outcome of plan_configuration; ``attempts`` holds (object_name, grasp_id, reason) per trial."""
+
+    success: bool
+    candidate: GraspCandidate | None = None
+    candidate_index: int = -1
+    q_pregrasp: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    q_grasp: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    path_to_pregrasp: np.ndarray = field(default_factory=lambda: _EMPTY.copy())
+    approach_path: np.ndarray = field(default_factory=lambda: _EMPTY.copy())
+    approach_fraction: float = 0.0
+    trials: int = 0
+    reason: str = ""
+    time_s: float = 0.0
+    attempts: list[tuple[str, int, str]] = field(default_factory=list)
+
+
+def _opening(candidate: GraspCandidate, params: ConfigurationParams) -> float:
+    return min(MAX_OPENING_M, candidate.opening_m + params.opening_margin_m)
+
+
+def _try_candidate(
+    candidate: GraspCandidate, start_q: np.ndarray, model: CollisionModel, params: ConfigurationParams, seed: int
+) -> tuple[np.ndarray | None, CartesianPath | None, MotionPlan | None, str]:
+    """One trial: (q_pregrasp, approach, path, "") on success, else (None, None, None, reason)."""
+    t0 = time.perf_counter()
+    is_valid_fn = model.validity_fn(_opening(candidate, params))
+    pregrasp = candidate.world_from_pregrasp
+    solutions = inverse_kinematics(pregrasp, q_ref=start_q)
+    if len(solutions) == 0:
+        return None, None, None, "pre-grasp out of reach (no IK solution within the joint limits)"
+    reasons = []
+    for q_pre in solutions:
+        if not is_valid_fn(q_pre):
+            reasons.append("pre-grasp in collision")
+            continue
+        approach = plan_cartesian_line(
+            q_pre, pregrasp, candidate.world_from_grasp, is_valid_fn, params.approach_step_m,
+            resolution_rad=params.resolution_rad,
+        )
+        if approach.fraction < params.approach_min_fraction:
+            reasons.append(f"approach {approach.fraction:.0%} feasible ({approach.reason})")
+            continue
+        remaining = params.planning_time_limit_s - (time.perf_counter() - t0)
+        if remaining <= 0:
+            reasons.append("trial time limit reached")
+            break
+        motion = plan_joint_path(start_q, q_pre, is_valid_fn, remaining, seed, params.resolution_rad)
+        if motion.success:
+            return q_pre, approach, motion, ""
+        reasons.append(f"no path to the pre-grasp ({motion.reason})")
+    summary = "; ".join(f"{n}x {r}" if n > 1 else r for r, n in _count(reasons))
+    return None, None, None, f"{len(solutions)} IK solutions: {summary}"
+
+
+def _count(reasons: list[str]) -> list[tuple[str, int]]:
+    seen: dict[str, int] = {}
+    for r in reasons:
+        seen[r] = seen.get(r, 0) + 1
+    return list(seen.items())
+
+
+def plan_configuration(
+    candidates: list[GraspCandidate],
+    start_q: np.ndarray,
+    collision_model: CollisionModel,
+    params: ConfigurationParams | None = None,
+) -> ConfigurationResult:
+    """Try grasp candidates in order until one has IK, a collision-free path and a straight approach.
+
+    Args:
+        candidates: grasp candidates, already in the order to try (world-frame tip poses).
+        start_q: (6,) current joint angles, radians.
+        collision_model: CollisionModel with the current scene set.
+        params: ConfigurationParams (defaults if None).
+    Returns:
+        ConfigurationResult; on success path_to_pregrasp (m, 6) starts at start_q and ends at
+        q_pregrasp, approach_path (k, 6) runs from q_pregrasp to q_grasp. Never None.
+    """
+    params = params or ConfigurationParams()
+    t0 = time.perf_counter()
+    start = np.asarray(start_q, dtype=float)
+    if start.shape != (6,) or not np.all(np.isfinite(start)):
+        raise ValueError(f"start_q must be 6 finite joint values, got shape {start.shape}")
+    result = ConfigurationResult(False)
+    if not candidates:
+        result.reason = "no grasp candidates"
+        return result
+    per_object: dict[str, int] = {}
+    for index, candidate in enumerate(candidates):
+        if params.max_trials and result.trials >= params.max_trials:
+            result.reason = f"trial limit of {params.max_trials} reached"
+            break
+        count = per_object.get(candidate.object_name, 0)
+        if params.max_trials_per_object and count >= params.max_trials_per_object:
+            continue
+        per_object[candidate.object_name] = count + 1
+        result.trials += 1
+        q_pre, approach, motion, reason = _try_candidate(candidate, start, collision_model, params, params.seed + index)
+        result.attempts.append((candidate.object_name, candidate.grasp_id, reason or "feasible"))
+        if q_pre is None:
+            continue
+        result.success, result.candidate, result.candidate_index = True, candidate, index
+        result.q_pregrasp, result.q_grasp = q_pre, approach.path[-1]
+        result.path_to_pregrasp, result.approach_path = motion.path, approach.path
+        result.approach_fraction = approach.fraction
+        result.reason = f"feasible after {result.trials} trials ({motion.reason}, approach {approach.fraction:.0%})"
+        break
+    else:
+        result.reason = f"none of {result.trials} trials was feasible"
+    if not result.success and result.attempts:
+        result.reason += f"; last: {result.attempts[-1][2]}"
+    result.time_s = time.perf_counter() - t0
+    return result
+
+
+def plan_retreat(
+    q_grasp: np.ndarray,
+    collision_model: CollisionModel,
+    object_name: str | None = None,
+    lift_m: float = 0.10,
+    params: ConfigurationParams | None = None,
+    opening_m: float | None = None,
+) -> CartesianPath:
+    """Straight vertical lift of the tip by ``lift_m`` metres from ``q_grasp`` (6,), same orientation.
+
+    The grasped object ``object_name`` is ignored (it moves with the hand; it rests on the table at
+    the start). The fingers are modelled at ``opening_m`` (default: the object's largest extent,
+    an upper bound of the closed width, or fully open without an object).
+    Returns:
+        CartesianPath from q_grasp; ``success`` when the full lift is feasible, else the feasible
+        part with its fraction and reason.
+    """
+    params = params or ConfigurationParams()
+    if opening_m is None:
+        opening_m = MAX_OPENING_M
+        if object_name is not None and object_name in collision_model.environment_names:
+            model = collision_model.catalogue.get(object_name)
+            opening_m = min(MAX_OPENING_M, 2.0 * max(model.half_extents))
+    ignore = (object_name,) if object_name else ()
+    start = forward_kinematics(np.asarray(q_grasp, dtype=float))
+    end = start.copy()
+    end[2, 3] += lift_m
+    return plan_cartesian_line(
+        q_grasp, start, end, collision_model.validity_fn(opening_m, ignore), params.approach_step_m,
+        resolution_rad=params.resolution_rad,
+    )
+
+
+def plan_to_joints(
+    q_from: np.ndarray,
+    q_goal: np.ndarray,
+    collision_model: CollisionModel,
+    params: ConfigurationParams | None = None,
+    opening_m: float = MAX_OPENING_M,
+    ignore: tuple[str, ...] = (),
+) -> MotionPlan:
+    """Collision-free joint path between two configurations (carry to DROP_JOINTS, return HOME_JOINTS).
+
+    When the start touches scene objects (e.g. fingers still at an object after a failed grasp),
+    those objects (never the table) are ignored so the arm can leave; the reason says so.
+    """
+    params = params or ConfigurationParams()
+    report = collision_model.check(q_from, opening_m, ignore)
+    env = set(collision_model.environment_names) - {TABLE_NAME}
+    touching = tuple(sorted({b for _a, b in report.pairs if b in env}))
+    plan = plan_joint_path(
+        q_from, q_goal, collision_model.validity_fn(opening_m, ignore + touching), params.planning_time_limit_s,
+        params.seed, params.resolution_rad,
+    )
+    if touching:
+        return MotionPlan(plan.success, plan.path, f"{plan.reason} (start touches {', '.join(touching)}: ignored)",
+                          plan.planning_time_s)
+    return plan
