@@ -261,11 +261,13 @@ class BulletWorld:
     def saved_state(self) -> Iterator[None]:
         """Context manager restoring objects (poses, velocities, presence), joints and fingers on exit.
 
-        Objects removed inside the block are re-created, objects added are deleted. The robot's
-        motor targets are reset to hold the restored joint positions.
+        Objects removed inside the block are re-created, objects added are deleted. The arm's motor
+        targets are reset to hold the restored joint positions; the finger command in force at
+        entry (target, force, speed) is re-issued, so a squeezing grasp keeps squeezing.
         """
         bodies = {n: self._body_state(b) for n, b in self._objects.items()}
         joints = self._joint_snapshot()
+        fingers = self.robot.finger_command if self.robot is not None else None
         sim_time = self.sim_time_s
         try:
             yield
@@ -279,7 +281,7 @@ class BulletWorld:
                 p.resetBasePositionAndOrientation(body, state.pose[:3], state.pose[3:], physicsClientId=self.client)
                 p.resetBaseVelocity(body, state.velocity[:3], state.velocity[3:], physicsClientId=self.client)
             self._objects = {n: self._objects[n] for n in bodies}
-            self._restore_joints(joints)
+            self._restore_joints(joints, fingers)
             self.sim_time_s = sim_time
 
     def _body_state(self, body: int) -> _BodyState:
@@ -293,14 +295,13 @@ class BulletWorld:
         n = p.getNumJoints(self.robot.body_id, physicsClientId=self.client)
         return [tuple(p.getJointState(self.robot.body_id, j, physicsClientId=self.client)[:2]) for j in range(n)]
 
-    def _restore_joints(self, joints: list[tuple[float, float]] | None) -> None:
+    def _restore_joints(self, joints: list[tuple[float, float]] | None, fingers) -> None:
         if self.robot is None or joints is None:
             return
         for j, (q, qd) in enumerate(joints):
             p.resetJointState(self.robot.body_id, j, q, qd, physicsClientId=self.client)
         self.robot.command_arm(self.robot.joint_positions())
-        fingers = self.robot.finger_positions()
-        self.robot.command_fingers(fingers, force_n=40.0, max_velocity_m_s=0.1)
+        self.robot.command_fingers(*fingers)
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pybullet as p
@@ -59,12 +59,21 @@ class ExecutionResult:
 
 @dataclass(frozen=True)
 class GripperResult:
-    """Outcome of a gripper command: ``stalled`` = the fingers stopped on something before reaching
-    the commanded position; ``width_m`` = final distance between the pads; ``contacts`` = object
-    names touching both fingers."""
+    """Outcome of a gripper command.
 
-    stalled: bool
-    width_m: float
+    Attributes:
+        success: the command completed: opening reached the width; closing ended with the fingers
+            at rest (on an object or fully closed). False with a reason (blocked, timeout) otherwise.
+        reason: "" on success, else a sentence starting with ``blocked`` or ``timeout``.
+        width_m: final distance between the pads, metres.
+        stalled: the fingers stopped on something before reaching the commanded position.
+        contacts: names of objects touching both fingers.
+    """
+
+    success: bool
+    reason: str = ""
+    width_m: float = 0.0
+    stalled: bool = False
     contacts: tuple[str, ...] = ()
 
 
@@ -77,6 +86,7 @@ class GraspCheck:
     rise_m: float
 
 
+@runtime_checkable
 class RobotBackend(Protocol):
     """What the clear-table loop needs from a robot (simulated or real). Units: rad, m, s."""
 
@@ -92,8 +102,8 @@ class RobotBackend(Protocol):
         """Open the pads to ``width_m`` metres apart."""
         ...
 
-    def close_gripper(self) -> GripperResult:
-        """Close until the fingers stall (on an object) or close fully."""
+    def close_gripper(self, max_effort_n: float = 0.0) -> GripperResult:
+        """Close until the fingers stall (on an object) or close fully; ``max_effort_n`` 0 = default force."""
         ...
 
     def object_poses(self) -> Scene:
@@ -144,7 +154,6 @@ class BulletBackend:
         self.robot = world.robot
         self.time_scale = float(time_scale)
         self.config = config
-        self._finger_targets = self.robot.finger_positions()
 
     # --- time --------------------------------------------------------------------------------
     def _step(self) -> None:
@@ -246,30 +255,42 @@ class BulletBackend:
         if not 0.0 <= width_m <= rd.MAX_OPENING_M + 1e-9:
             raise ValueError(f"gripper width must be within [0, {rd.MAX_OPENING_M}] m, got {width_m}")
         target = (rd.MAX_OPENING_M - width_m) / 2
-        return self._drive_fingers(np.array([target, target]))
+        result = self._drive_fingers(np.array([target, target]), self.config.finger_force_n)
+        if result.success and result.stalled:
+            return GripperResult(False, "blocked: the fingers stopped before the requested opening",
+                                 result.width_m, True, result.contacts)
+        return result
 
-    def close_gripper(self) -> GripperResult:
-        """Close with the configured force until both fingers stall; ``stalled`` means on an object."""
-        return self._drive_fingers(np.full(2, rd.FINGER_TRAVEL_M))
+    def close_gripper(self, max_effort_n: float = 0.0) -> GripperResult:
+        """Close until both fingers stall; ``stalled`` means they stopped on an object.
 
-    def _drive_fingers(self, targets: np.ndarray) -> GripperResult:
+        Args:
+            max_effort_n: finger force limit, newtons (0 = the configured ``finger_force_n``).
+        """
+        if max_effort_n < 0:
+            raise ValueError(f"max_effort_n must be >= 0 newtons, got {max_effort_n}")
+        force = max_effort_n or self.config.finger_force_n
+        return self._drive_fingers(np.full(2, rd.FINGER_TRAVEL_M), force)
+
+    def _drive_fingers(self, targets: np.ndarray, force_n: float) -> GripperResult:
         cfg, dt = self.config, self.world.time_step
-        self._finger_targets = targets
-        self.robot.command_fingers(targets, cfg.finger_force_n, cfg.finger_speed_m_s)
+        self.robot.command_fingers(targets, force_n, cfg.finger_speed_m_s)
         still_needed = max(1, int(round(cfg.stall_time_s / dt)))
-        still, steps = 0, 0
-        while steps * dt < cfg.gripper_timeout_s:
+        still, steps, done = 0, 0, False
+        while steps * dt < cfg.gripper_timeout_s and not done:
             self._step()
             steps += 1
             reached = np.abs(self.robot.finger_positions() - targets).max() < 5e-4
             stopped = np.abs(self.robot.finger_velocities()).max() < cfg.stall_velocity_m_s
             still = still + 1 if stopped else 0
-            if reached and stopped or still >= still_needed and steps * dt > 2 * cfg.stall_time_s:
-                break
+            done = (reached and stopped) or (still >= still_needed and steps * dt > 2 * cfg.stall_time_s)
         reached = bool(np.abs(self.robot.finger_positions() - targets).max() < 1e-3)
         width = self.robot.opening_m()
         touching = self._objects_in_both_fingers()
-        return GripperResult(not reached, width, touching)
+        if not done:
+            reason = f"timeout: the fingers were still moving after {cfg.gripper_timeout_s:.1f} s"
+            return GripperResult(False, reason, width, not reached, touching)
+        return GripperResult(True, "", width, not reached, touching)
 
     def _objects_in_both_fingers(self) -> tuple[str, ...]:
         links = self.robot.finger_links

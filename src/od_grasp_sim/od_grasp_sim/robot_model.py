@@ -123,6 +123,7 @@ class RobotModel:
 
     def command_fingers(self, targets_m: np.ndarray, force_n: float, max_velocity_m_s: float) -> None:
         """Position-control the fingers to ``targets_m`` (2,) metres with a force limit (N) and speed limit (m/s)."""
+        self.finger_command = (np.array(targets_m, dtype=float), float(force_n), float(max_velocity_m_s))
         for j, target in zip(self.finger_joints, targets_m, strict=True):
             p.setJointMotorControl2(
                 self.body_id,

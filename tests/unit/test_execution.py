@@ -1,0 +1,198 @@
+"""BulletBackend: trajectory following and its failure reasons, gripper stall, a physical grasp-and-lift,
+and the fallen-object rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from od_grasp_planner import robot_description as rd
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.scene_files import Scene, SceneObject
+from od_grasp_planner.transforms import matrix_to_quaternion
+from od_grasp_sim.bullet_world import BulletWorld
+from od_grasp_sim.execution import BulletBackend, RobotBackend, check_lift, count_fallen
+
+UPRIGHT = [0.0, 0.0, 0.0, 1.0]
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    return load_catalogue()
+
+
+@pytest.fixture
+def world(catalogue):
+    w = BulletWorld(catalogue)
+    yield w
+    w.close()
+
+
+def _tip(x: float, y: float, z: float) -> np.ndarray:
+    """Horizontal grasp pointing along world +x, fingers closing along world y."""
+    t = np.eye(4)
+    t[:3, 3] = [x, y, z]
+    return t
+
+
+def _ik(world: BulletWorld, world_from_tip: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    try:
+        from od_grasp_planner.kinematics import inverse_kinematics
+    except ImportError:
+        inverse_kinematics = None
+    if inverse_kinematics is not None:
+        solutions = inverse_kinematics(world_from_tip, q_ref=q_ref)
+        assert len(solutions), "test pose must be reachable"
+        return solutions[0]
+    robot = world.robot
+    with world.saved_state():  # pybullet IK iterates from the current joint state
+        robot.reset_joints(q_ref)
+        quat = matrix_to_quaternion(world_from_tip[:3, :3])
+        q = p.calculateInverseKinematics(robot.body_id, robot.tool_tip_link, world_from_tip[:3, 3], quat,
+                                         maxNumIterations=500, residualThreshold=1e-7, physicsClientId=world.client)
+        robot.reset_joints(np.array(q[:6]))
+        assert np.abs(robot.world_from_tip() - world_from_tip).max() < 1e-3, "test pose must be reachable"
+    return np.array(q[:6])
+
+
+def _line(world, start, end, q_start, duration_s=1.0, n=20):
+    """Joint trajectory for a straight tip motion from ``start`` to ``end`` (xyz, metres)."""
+    qs, q = [], q_start
+    for s in np.linspace(0.0, 1.0, n)[1:]:
+        q = _ik(world, _tip(*(np.asarray(start) * (1 - s) + np.asarray(end) * s)), q)
+        qs.append(q)
+    return np.linspace(0.0, duration_s, n)[1:], np.array(qs)
+
+
+def test_bullet_backend_is_a_robot_backend(world):
+    backend = BulletBackend(world)
+    assert isinstance(backend, RobotBackend)
+    np.testing.assert_allclose(backend.joint_positions(), rd.HOME_JOINTS, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["binggan", "weiquan"])
+def test_grasp_lifts_a_standing_cylinder(world, catalogue, name):
+    model = catalogue.get(name)
+    zc = 0.02 + model.height / 2
+    world.add_object(name, [0.6, 0.0, zc, *UPRIGHT])
+    world.settle()
+    backend = BulletBackend(world)
+    q_pre = _ik(world, _tip(0.55, 0.0, zc), rd.HOME_JOINTS)
+    world.set_joint_positions(q_pre)
+    opened = backend.open_gripper()
+    assert opened.success and not opened.stalled
+    approach = backend.execute_trajectory(*_line(world, (0.55, 0, zc), (0.6, 0, zc), q_pre))
+    assert approach.success, approach.reason
+    closed = backend.close_gripper()
+    assert closed.success and closed.stalled and closed.width_m == pytest.approx(2 * model.radius, abs=0.003)
+    assert closed.contacts == (name,) and backend.held_object() == name
+    blocked = backend.open_gripper(0.02)  # narrower than the object: the fingers stop on it
+    assert not blocked.success and blocked.reason.startswith("blocked") and blocked.stalled
+    z_before = world.object_pose(name)[2]
+    lift = backend.execute_trajectory(*_line(world, (0.6, 0, zc), (0.6, 0, zc + 0.06), backend.joint_positions()))
+    assert lift.success, lift.reason
+    world.step(120)  # hold for half a second: a slipping grasp would show
+    check = check_lift(z_before, world.object_pose(name)[2], 0.06, backend.held_object() == name)
+    assert check.success, check.reason
+    assert check.rise_m == pytest.approx(0.06, abs=0.005)
+    backend.discard_object(name)
+    assert backend.object_poses().names == [] and backend.held_object() is None
+
+
+def test_lifting_an_open_hand_leaves_the_object(world):
+    world.add_object("binggan", [0.6, 0.0, 0.1025, *UPRIGHT])
+    backend = BulletBackend(world)
+    q_grasp = _ik(world, _tip(0.6, 0.0, 0.1025), rd.HOME_JOINTS)
+    world.set_joint_positions(q_grasp)
+    world.settle()
+    z_before = world.object_pose("binggan")[2]
+    assert backend.execute_trajectory(*_line(world, (0.6, 0, 0.1025), (0.6, 0, 0.1625), q_grasp)).success
+    check = check_lift(z_before, world.object_pose("binggan")[2], 0.06, backend.held_object() == "binggan")
+    assert not check.success and check.reason.startswith("not_in_hand")
+
+
+def test_closing_on_nothing_closes_fully(world):
+    backend = BulletBackend(world)
+    result = backend.close_gripper(max_effort_n=20.0)
+    assert result.success and not result.stalled and result.width_m < 0.002 and result.contacts == ()
+    opened = backend.open_gripper(0.1)
+    assert opened.success and not opened.stalled and opened.width_m == pytest.approx(0.1, abs=1e-3)
+    with pytest.raises(ValueError, match="gripper width"):
+        backend.open_gripper(0.2)
+    with pytest.raises(ValueError, match="max_effort_n"):
+        backend.close_gripper(-1.0)
+
+
+def test_trajectory_reaches_its_goal_within_the_time(world):
+    backend = BulletBackend(world)
+    goal = rd.HOME_JOINTS + np.array([0.5, 0.2, -0.2, 0.3, 0.2, -0.4])
+    result = backend.execute_trajectory(np.array([1.0]), goal[None])  # t0 > 0: start from where the arm is
+    assert result.success, result.reason
+    np.testing.assert_allclose(result.final_joints, goal, atol=0.01)
+    assert result.duration_s == pytest.approx(1.0, abs=0.3)
+    assert result.max_tracking_error_rad < 0.05
+
+
+def test_trajectory_rejections_carry_reasons(world):
+    backend = BulletBackend(world)
+    q = backend.joint_positions()
+    far = q + 0.5
+    assert backend.execute_trajectory([0.0, 1.0], [far, far]).reason.startswith("start_mismatch")
+    fast = q.copy()
+    fast[0] += 2.0
+    assert backend.execute_trajectory([0.0, 0.1], [q, fast]).reason.startswith("velocity_limits")
+    beyond = q.copy()
+    beyond[2] = 1.5
+    assert backend.execute_trajectory([0.0, 2.0], [q, beyond]).reason.startswith("joint_limits")
+    np.testing.assert_allclose(backend.joint_positions(), q, atol=1e-3)  # nothing moved
+
+
+def test_malformed_trajectories_raise(world):
+    backend = BulletBackend(world)
+    q = backend.joint_positions()
+    with pytest.raises(ValueError, match="shape"):
+        backend.execute_trajectory([0.0, 1.0], [q])
+    with pytest.raises(ValueError, match="increase strictly"):
+        backend.execute_trajectory([0.0, 0.0], [q, q])
+    with pytest.raises(ValueError, match="finite"):
+        backend.execute_trajectory([0.0, np.nan], [q, q])
+
+
+def test_blocked_motion_fails_with_contacts(world):
+    backend = BulletBackend(world)
+    q_above = _ik(world, _tip(0.6, 0.0, 0.1), rd.HOME_JOINTS)
+    world.set_joint_positions(q_above)
+    down = _ik(world, _tip(0.6, 0.0, -0.1), q_above)  # the hand would end 12 cm into the table
+    result = backend.execute_trajectory([0.0, 1.0], [q_above, down])
+    assert not result.success
+    assert result.reason.split(":")[0] in ("tracking_error", "goal_not_reached")
+    assert "table" in result.contacts
+
+
+def _scene(**poses) -> Scene:
+    return Scene([SceneObject(n, np.array([*xyz, *UPRIGHT], dtype=float)) for n, xyz in poses.items()])
+
+
+def test_count_fallen_rules():
+    before = _scene(a=(0.6, 0.0, 0.05), b=(0.7, 0.1, 0.05), c=(0.65, -0.1, 0.10), d=(0.55, 0.0, 0.05),
+                    e=(0.75, 0.0, 0.05), picked=(0.65, 0.0, 0.05))
+    after = _scene(a=(0.605, 0.005, 0.049),  # small shift: stays
+                   b=(0.7, 0.16, 0.05),  # left the region (|y| > 0.15)
+                   c=(0.65, -0.1, 0.085),  # dropped 1.5 cm
+                   d=(0.55, 0.0, 0.05),  # unchanged
+                   picked=(0.3, 0.3, 0.3))  # the picked one never counts; e vanished
+    assert count_fallen(before, after, "picked") == ["b", "c", "e"]
+
+
+def test_count_fallen_shift_and_region_edges():
+    before = _scene(a=(0.6, 0.0, 0.05), b=(0.6, 0.0, 0.05), c=(0.45, 0.0, 0.05))
+    after = _scene(a=(0.71, 0.0, 0.05), b=(0.69, 0.0, 0.05), c=(0.45, 0.0, 0.05))
+    # a moved 0.11 m in x; b 0.09 m (and stays in the region); c was outside the region already.
+    assert count_fallen(before, after, "none") == ["a"]
+
+
+def test_check_lift_requires_most_of_the_lift():
+    assert check_lift(0.10, 0.145, 0.05, True).success
+    slipped = check_lift(0.10, 0.12, 0.05, True)
+    assert not slipped.success and slipped.reason.startswith("slipped") and slipped.rise_m == pytest.approx(0.02)

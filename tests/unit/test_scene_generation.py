@@ -1,0 +1,115 @@
+"""Random drop scenes: the paper's sampling, determinism per seed, settled objects on the table, od-scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.scene_files import load_scene_file
+from od_grasp_planner.transforms import quaternion_to_matrix
+from od_grasp_sim.bullet_world import BulletWorld
+from od_grasp_sim.scene_generation import DropParams, generate_scene, generate_scenes, sample_drop_pose
+from od_grasp_sim.scenes_cli import main
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    return load_catalogue()
+
+
+@pytest.fixture(scope="module")
+def world(catalogue):
+    w = BulletWorld(catalogue)
+    yield w
+    w.close()
+
+
+def _poses(scene) -> np.ndarray:
+    return np.array([o.pose for o in scene.objects])
+
+
+def test_drop_pose_sampling_follows_the_paper():
+    rng = np.random.default_rng(0)
+    poses = np.array([sample_drop_pose("dingshuji", rng) for _ in range(2000)])
+    offsets_cm = np.column_stack([poses[:, 0] - 0.65, poses[:, 1]]) * 100
+    np.testing.assert_allclose(offsets_cm, np.round(offsets_cm), atol=1e-9)
+    assert offsets_cm.min() == pytest.approx(-12) and offsets_cm.max() == pytest.approx(12)
+    assert np.all(poses[:, 2] == 0.3)
+    rot = quaternion_to_matrix(poses[:, 3:])
+    on_side = np.abs(rot[:, 2, 2]) < 1e-9  # object z horizontal: rolled 90 degrees
+    assert np.all(on_side | (np.abs(rot[:, 2, 2] - 1) < 1e-9))
+    assert 0.48 < on_side.mean() < 0.56  # 13/25 = 0.52
+    yaw = np.degrees(np.arctan2(rot[:, 1, 0], rot[:, 0, 0]))
+    np.testing.assert_allclose(yaw / 15, np.round(yaw / 15), atol=1e-6)
+    assert len(np.unique(np.round(yaw))) == 24
+
+
+def test_only_dingshuji_is_laid_on_its_side():
+    rng = np.random.default_rng(1)
+    rot = quaternion_to_matrix(np.array([sample_drop_pose("mofang", rng)[3:] for _ in range(200)]))
+    np.testing.assert_allclose(rot[:, 2, 2], 1.0, atol=1e-9)
+
+
+def test_same_seed_gives_identical_scenes(world, catalogue):
+    first = generate_scene(world, 4, np.random.default_rng(7))
+    generate_scene(world, 3, np.random.default_rng(8))  # something else in between
+    again = generate_scene(world, 4, np.random.default_rng(7))
+    with BulletWorld(catalogue) as fresh:
+        third = generate_scene(fresh, 4, np.random.default_rng(7))
+    assert first.names == again.names == third.names
+    np.testing.assert_allclose(_poses(again), _poses(first), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(_poses(third), _poses(first), atol=1e-9, rtol=0)
+
+
+def test_different_seeds_give_different_scenes(world):
+    a = generate_scene(world, 3, np.random.default_rng(1))
+    b = generate_scene(world, 3, np.random.default_rng(2))
+    assert a.names != b.names or np.abs(_poses(a) - _poses(b)).max() > 0.01
+
+
+@pytest.mark.parametrize("n", [3, 6])
+def test_generated_objects_are_settled_on_the_table(world, n):
+    scene = generate_scene(world, n, np.random.default_rng(n))
+    assert len(scene.objects) == n and len(set(scene.names)) == n
+    xyz = _poses(scene)[:, :3]
+    assert np.all((xyz[:, 0] >= 0.5) & (xyz[:, 0] <= 0.8) & (np.abs(xyz[:, 1]) <= 0.15))
+    assert np.all(xyz[:, 2] > 0.02) and np.all(xyz[:, 2] < 0.3)
+    assert world.max_object_speed()[0] < 0.01
+    assert world._fence == []
+
+
+def test_one_attempt_draws_shuffle_then_one_pose_per_object(world, catalogue):
+    params = DropParams(keep_region=None, max_attempts=1)
+    rng = np.random.default_rng(3)
+    scene = generate_scene(world, 2, rng, params)
+    replay = np.random.default_rng(3)
+    names = [catalogue.names[i] for i in replay.permutation(len(catalogue))[:2]]
+    for name in names:
+        sample_drop_pose(name, replay)
+    assert rng.bit_generator.state == replay.bit_generator.state
+    assert set(scene.names) <= set(names)
+
+
+def test_bad_object_count_raises(world):
+    with pytest.raises(ValueError, match="between 1 and 6"):
+        generate_scene(world, 7, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="count"):
+        generate_scenes(world, 3, 0, np.random.default_rng(0))
+
+
+def test_cli_writes_published_format(tmp_path, catalogue):
+    assert main(["generate", "--objects", "3", "--count", "2", "--seed", "5", "--out", str(tmp_path)]) == 0
+    files = sorted(tmp_path.glob("*.txt"))
+    assert [f.name for f in files] == ["1.txt", "2.txt"]
+    with BulletWorld(catalogue, with_robot=False) as w:
+        expected = generate_scenes(w, 3, 2, np.random.default_rng(5))
+    for path, scene in zip(files, expected, strict=True):
+        loaded = load_scene_file(path, catalogue)
+        assert loaded.names == scene.names
+        np.testing.assert_allclose(_poses(loaded), _poses(scene), atol=1e-5)
+
+
+def test_cli_rejects_bad_arguments(tmp_path):
+    assert main(["generate", "--objects", "9", "--count", "1", "--out", str(tmp_path)]) == 2
+    assert main(["generate", "--objects", "3", "--count", "0", "--out", str(tmp_path)]) == 2
