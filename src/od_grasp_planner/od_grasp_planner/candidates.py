@@ -1,0 +1,143 @@
+"""Online grasp candidates: database grasps moved into the world, filtered, scored.
+
+For a scene object at world position o (metres) with world_from_object T, each database grasp
+gives ``world_from_grasp = T @ object_from_grasp`` with approach a (its x axis), grasp tip g and
+pre-grasp ``p = g - approach_distance_m * a``. A candidate is kept when (Zhao et al. 2021, their code):
+- ``angle(a, (o_x, o_y, 0)) < max_bearing_angle_rad`` (1.6): roughly away from the robot base;
+- ``angle(a, (0, 0, -1)) < max_downward_angle_rad`` (1.6): not from below;
+- for a cylinder or elongated box whose main axis m is tilted more than ``tilt_threshold_rad``
+  (0.17) from vertical: ``(p - o) . u >= 0`` with u the unit vector perpendicular to m that points
+  most upward (``u ~ z - (z.m) m``): grasps from the object's lower side are dropped;
+- grasp tip and pre-grasp tip are at least ``table_clearance_m`` above the table top, and no
+  gripper box (palm, fingers at the grasp's opening) at the grasp or at the pre-grasp overlaps the
+  planner's table box (top at z = TABLE_TOP_Z, 0.50 x 0.50 m around x = 0.65).
+Relative pose score (p = pre-grasp position, the authors' stored grasps being pre-grasps):
+``S(P) = 1 - |p - (0, 0, 0.1)| + cos(angle(a, (o_x, o_y, 0)))``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from od_grasp_planner.grasp_database import GraspDatabase, gripper_boxes_batch
+from od_grasp_planner.grasp_stability import boxes_overlap
+from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
+from od_grasp_planner.plan_types import GraspCandidate
+from od_grasp_planner.robot_description import APPROACH_DISTANCE_M
+from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_TOP_Z, Scene
+
+
+@dataclass(frozen=True)
+class CandidateParams:
+    """Candidate filters and score (metres, radians)."""
+
+    max_bearing_angle_rad: float = 1.6
+    max_downward_angle_rad: float = 1.6
+    tilt_threshold_rad: float = 0.17
+    score_reference_m: tuple[float, float, float] = (0.0, 0.0, 0.1)
+    approach_distance_m: float = APPROACH_DISTANCE_M
+    table_top_z_m: float = TABLE_TOP_Z
+    table_centre_xy_m: tuple[float, float] = TABLE_CENTRE_XY
+    table_half_size_xy_m: tuple[float, float] = (0.25, 0.25)
+    table_thickness_m: float = 0.02
+    table_clearance_m: float = 0.005
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (K,) between rows of a (K, 3) and b (K, 3) or (3,); 0 when either is zero."""
+    na, nb = np.linalg.norm(a, axis=-1), np.linalg.norm(b, axis=-1)
+    denom = na * nb
+    cos = np.sum(a * b, axis=-1) / np.where(denom > 0, denom, 1.0)
+    return np.where(denom > 0, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+
+
+def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: CandidateParams) -> np.ndarray:
+    """(K,) bool: a gripper box at these tip frames overlaps the table box."""
+    k = len(opening)
+    half_table = np.array([*params.table_half_size_xy_m, params.table_thickness_m / 2])
+    centre_table = np.array([*params.table_centre_xy_m, params.table_top_z_m - params.table_thickness_m / 2])
+    eye = np.broadcast_to(np.eye(3), (k, 3, 3))
+    rot, pos = world_from_tip[:, :3, :3], world_from_tip[:, :3, 3]
+    hit = np.zeros(k, dtype=bool)
+    for local_c, half in gripper_boxes_batch(opening):
+        centres = np.einsum("kij,kj->ki", rot, local_c) + pos
+        hit |= boxes_overlap(np.broadcast_to(centre_table, (k, 3)), eye, np.broadcast_to(half_table, (k, 3)),
+                             centres, rot, half)
+    return hit
+
+
+def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from_grasp: np.ndarray,
+                   opening: np.ndarray, params: CandidateParams) -> tuple[np.ndarray, np.ndarray]:
+    """Filters and score for one object's grasps (module docstring).
+
+    Args:
+        model: the object.
+        world_from_object: (4, 4) object pose.
+        world_from_grasp: (K, 4, 4) grasp tip frames in the world.
+        opening: (K,) openings, metres.
+        params: filter settings.
+    Returns:
+        keep (K,) bool and score S(P) (K,).
+    """
+    o = world_from_object[:3, 3]
+    a = world_from_grasp[:, :3, 0]
+    grasp_pos = world_from_grasp[:, :3, 3]
+    pre_pos = grasp_pos - params.approach_distance_m * a
+    bearing = np.array([o[0], o[1], 0.0])
+    bearing_angle = _angle(a, bearing)
+    keep = bearing_angle < params.max_bearing_angle_rad
+    keep &= _angle(a, np.array([0.0, 0.0, -1.0])) < params.max_downward_angle_rad
+    if model.is_elongated:
+        m = world_from_object[:3, :3] @ model.main_axis
+        if np.arccos(min(1.0, abs(m[2]))) > params.tilt_threshold_rad:
+            up = np.array([0.0, 0.0, 1.0]) - m[2] * m
+            up /= np.linalg.norm(up)
+            keep &= (pre_pos - o) @ up >= -1e-9
+    min_z = params.table_top_z_m + params.table_clearance_m
+    keep &= (grasp_pos[:, 2] >= min_z) & (pre_pos[:, 2] >= min_z)
+    idx = np.flatnonzero(keep)
+    if len(idx):
+        world_from_pre = world_from_grasp[idx].copy()
+        world_from_pre[:, :3, 3] = pre_pos[idx]
+        blocked = _hits_table(world_from_grasp[idx], opening[idx], params)
+        blocked |= _hits_table(world_from_pre, opening[idx], params)
+        keep[idx[blocked]] = False
+    score = 1.0 - np.linalg.norm(pre_pos - np.asarray(params.score_reference_m), axis=1) + np.cos(bearing_angle)
+    return keep, score
+
+
+def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabase,
+                      params: CandidateParams | None = None) -> list[GraspCandidate]:
+    """World-frame grasp candidates for every scene object, in scene order then database order.
+
+    Args:
+        scene: objects with world poses.
+        catalogue: their models.
+        database: grasps per object name.
+        params: filters and score settings (default CandidateParams()).
+    Returns:
+        Kept candidates with ``score`` = S(P) and ``obstruction`` = 0.
+    Raises:
+        ValueError: a scene object missing from the catalogue or the database.
+    """
+    params = params or CandidateParams()
+    out: list[GraspCandidate] = []
+    for obj in scene.objects:
+        if obj.name not in catalogue:
+            raise ValueError(f"scene object {obj.name!r} is not in the catalogue ({', '.join(catalogue.names)})")
+        grasps = database.for_object(obj.name)
+        if len(grasps) == 0:
+            continue
+        world_from_object = obj.world_from_object
+        world_from_grasp = np.einsum("ij,kjl->kil", world_from_object, grasps.object_from_grasp)
+        model = catalogue.get(obj.name)
+        keep, score = candidate_mask(model, world_from_object, world_from_grasp, grasps.opening_m, params)
+        for k in np.flatnonzero(keep):
+            out.append(GraspCandidate(
+                object_name=obj.name, grasp_id=int(k), world_from_grasp=world_from_grasp[k],
+                opening_m=float(grasps.opening_m[k]), roll_rad=float(grasps.roll_rad[k]),
+                quality=float(grasps.quality[k]), score=float(score[k]), approach_distance_m=params.approach_distance_m,
+            ))
+    return out

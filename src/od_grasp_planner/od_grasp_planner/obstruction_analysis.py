@@ -1,0 +1,183 @@
+"""Obstruction degree (OD) of grasp candidates by the other objects, and the obstruction matrix.
+
+After Zhao et al. 2021 (their code). For candidate P of object i with approach a and pre-grasp
+position p (world, metres), and an obstacle j (another scene object; the table is not one):
+- test point ``c = p + TEST_POINT_OFFSET_M * a`` (3 cm ahead of the pre-grasp along the approach);
+- if c lies inside j: ``OD(P, j) = 1``;
+- else 75 rays leave c: the axis -a, and two cones at 10 and 20 degrees about -a, each sampled at
+  azimuths 0, 10, ..., 360 degrees (37 rays per cone; 0 and 360 coincide, as in the reference, so
+  1 + 37 + 37 = 75); ``d`` = the smallest distance along any ray to j's surface (exact
+  ray-primitive intersection, ray_casting); ``OD(P, j) = OD_BASE ** d`` with OD_BASE = 0.01 and d
+  in metres (1 at contact, 0.63 at 10 cm), 0 when no ray hits.
+Unknown obstacles (Scene.unknown, world axis-aligned boxes) form one extra column n: the maximum
+OD over those boxes. Obstruction matrix ``M[i][j]`` = mean over i's candidates of OD(P, j)
+(``M[i][i] = 0``; a row of zeros for an object without candidates). Total obstruction of a
+candidate ``T(P) = sum_j OD(P, j)`` over the n + 1 columns.
+
+Vectorised: (candidate, obstacle) pairs whose bounding sphere misses the 20-degree ray cone are
+culled; the rest are intersected as pairs x 75 rays in one array operation per primitive type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from od_grasp_planner.object_catalogue import Catalogue
+from od_grasp_planner.plan_types import GraspCandidate
+from od_grasp_planner.ray_casting import first_hit_box, first_hit_cylinder, points_in_box, points_in_cylinder
+from od_grasp_planner.scene_files import Scene
+
+TEST_POINT_OFFSET_M = 0.03
+OD_BASE = 0.01
+CONE_ANGLES_DEG = (10.0, 20.0)
+CONE_AZIMUTH_STEP_DEG = 10.0
+
+
+def ray_directions_tip() -> np.ndarray:
+    """(75, 3) unit ray directions in the tip frame (x = approach): -x, then the 10 and 20 degree cones."""
+    dirs = [np.array([[-1.0, 0.0, 0.0]])]
+    az = np.deg2rad(np.arange(0.0, 360.0 + 1e-9, CONE_AZIMUTH_STEP_DEG))
+    for cone in np.deg2rad(CONE_ANGLES_DEG):
+        ring = [-np.cos(cone) * np.ones_like(az), np.sin(cone) * np.cos(az), np.sin(cone) * np.sin(az)]
+        dirs.append(np.stack(ring, axis=1))
+    return np.concatenate(dirs)
+
+
+RAY_DIRECTIONS_TIP = ray_directions_tip()
+_RAYS_T = np.ascontiguousarray(RAY_DIRECTIONS_TIP.T)  # (3, 75)
+_MAX_CONE_RAD = np.deg2rad(max(CONE_ANGLES_DEG))
+
+
+@dataclass(frozen=True, eq=False)
+class ObstructionReport:
+    """Result of analyse_obstruction.
+
+    Attributes:
+        names: scene object names, the row / column order of ``matrix``.
+        matrix: (n, n + 1) M[i][j] = mean OD of i's candidates by j; column n = unknown obstacles.
+        candidate_od: (K, n + 1) OD(P, j) per candidate (same order as ``candidates``).
+        totals: (K,) T(P).
+        candidates: the input candidates with ``obstruction`` = T(P).
+        no_candidates: names of scene objects without any candidate (their rows are zero).
+    """
+
+    names: list[str]
+    matrix: np.ndarray
+    candidate_od: np.ndarray
+    totals: np.ndarray
+    candidates: list[GraspCandidate]
+    no_candidates: list[str]
+
+
+@dataclass(frozen=True)
+class _Obstacles:
+    is_cylinder: np.ndarray  # (m,) bool
+    rotation: np.ndarray  # (m, 3, 3) world_from_obstacle rotation
+    centre: np.ndarray  # (m, 3) world
+    half: np.ndarray  # (m, 3) half extents (cylinder: r, r, h/2)
+    column: np.ndarray  # (m,) matrix column
+    radius: np.ndarray  # (m,) bounding-sphere radius
+
+
+def _obstacles(scene: Scene, catalogue: Catalogue) -> _Obstacles:
+    n = len(scene.objects)
+    models = [catalogue.get(o.name) for o in scene.objects]
+    poses = [o.world_from_object for o in scene.objects]
+    unknown = list(scene.unknown)
+    is_cyl = np.array([m.shape == "cylinder" for m in models] + [False] * len(unknown), dtype=bool)
+    rot = np.array([t[:3, :3] for t in poses] + [np.eye(3)] * len(unknown)).reshape(-1, 3, 3)
+    centre = np.array([t[:3, 3] for t in poses] + [np.asarray(c, dtype=float) for c, _ in unknown]).reshape(-1, 3)
+    half = np.array([m.half_extents for m in models] + [np.asarray(h, dtype=float) for _, h in unknown]).reshape(-1, 3)
+    if np.any(half <= 0) or not np.all(np.isfinite(half)) or not np.all(np.isfinite(centre)):
+        raise ValueError("obstacles must have finite centres and positive half extents")
+    column = np.array(list(range(n)) + [n] * len(unknown), dtype=int)
+    radius = np.where(is_cyl, np.hypot(half[:, 0], half[:, 2]), np.linalg.norm(half, axis=1))
+    return _Obstacles(is_cyl, rot, centre, half, column, radius)
+
+
+def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.ndarray, c_k: np.ndarray) -> np.ndarray:
+    """OD for (candidate, obstacle) pairs: (P,) values in [0, 1]."""
+    r_m_t = np.swapaxes(obs.rotation[m_idx], 1, 2)  # obstacle_from_world
+    origin = np.matmul(r_m_t, (c_k[k_idx] - obs.centre[m_idx])[:, :, None])[:, :, 0]
+    dirs = np.matmul(np.matmul(r_m_t, rot_k[k_idx]), _RAYS_T)  # (P, 3, 75), obstacle frame
+    half = obs.half[m_idx]
+    cyl = obs.is_cylinder[m_idx]
+    od = np.zeros(len(k_idx))
+    for is_cyl in (False, True):
+        sel = np.flatnonzero(cyl == is_cyl)
+        if len(sel) == 0:
+            continue
+        o, h = origin[sel], half[sel]
+        if is_cyl:
+            inside = points_in_cylinder(o, h[:, 0], h[:, 2])
+            d = first_hit_cylinder(o, dirs[sel], h[:, 0], h[:, 2]).min(axis=1)
+        else:
+            inside = points_in_box(o, h)
+            d = first_hit_box(o, dirs[sel], h).min(axis=1)
+        hit = np.isfinite(d)
+        od[sel] = np.where(inside, 1.0, np.where(hit, OD_BASE ** np.where(hit, d, 0.0), 0.0))
+    return od
+
+
+def _with_obstruction(candidate: GraspCandidate, total: float) -> GraspCandidate:
+    """dataclasses.replace(candidate, obstruction=total), built directly: replace() costs ~3 us a call."""
+    if type(candidate) is not GraspCandidate:
+        return dataclasses.replace(candidate, obstruction=total)
+    out = object.__new__(GraspCandidate)
+    out.__dict__.update(candidate.__dict__)
+    out.__dict__["obstruction"] = total
+    return out
+
+
+def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[GraspCandidate]) -> ObstructionReport:
+    """OD of every candidate by every other object, the obstruction matrix and T(P).
+
+    Args:
+        scene: objects (unique names) with world poses, and unknown boxes.
+        catalogue: their models.
+        candidates: world-frame candidates of scene objects (select_candidates).
+    Returns:
+        ObstructionReport (see its attributes).
+    Raises:
+        ValueError: duplicate scene names, or a candidate for an object not in the scene.
+    """
+    names = scene.names
+    n = len(names)
+    if len(set(names)) != n:
+        raise ValueError(f"scene object names must be unique for obstruction analysis, got {names}")
+    index = {name: i for i, name in enumerate(names)}
+    missing = sorted({c.object_name for c in candidates} - set(index))
+    if missing:
+        raise ValueError(f"candidates for objects not in the scene: {', '.join(missing)}")
+    k = len(candidates)
+    candidate_od = np.zeros((k, n + 1))
+    cand_obj = np.array([index[c.object_name] for c in candidates], dtype=int)
+    if k and n:
+        obs = _obstacles(scene, catalogue)
+        world_from_grasp = np.array([c.world_from_grasp for c in candidates])
+        rot_k = world_from_grasp[:, :3, :3]
+        a = rot_k[:, :, 0]
+        back = np.array([c.approach_distance_m for c in candidates]) - TEST_POINT_OFFSET_M
+        c_k = world_from_grasp[:, :3, 3] - back[:, None] * a
+        v = obs.centre[None, :, :] - c_k[:, None, :]  # (K, m, 3)
+        dist = np.linalg.norm(v, axis=2)
+        cos_theta = -np.einsum("kmi,ki->km", v, a) / np.maximum(dist, 1e-12)
+        half_angle = np.arcsin(np.minimum(1.0, obs.radius[None, :] / np.maximum(dist, 1e-12)))
+        spread = np.minimum(_MAX_CONE_RAD + half_angle, np.pi)
+        near = (dist <= obs.radius[None, :]) | (cos_theta >= np.cos(spread) - 1e-9)
+        near &= obs.column[None, :] != cand_obj[:, None]
+        k_idx, m_idx = np.nonzero(near)
+        if len(k_idx):
+            od = _pair_od(obs, k_idx, m_idx, rot_k, c_k)
+            np.maximum.at(candidate_od, (k_idx, obs.column[m_idx]), od)
+    counts = np.bincount(cand_obj, minlength=n).astype(float)
+    sums = np.zeros((n, n + 1))
+    np.add.at(sums, cand_obj, candidate_od)
+    matrix = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1.0)[:, None], 0.0)
+    totals = candidate_od.sum(axis=1)
+    updated = [_with_obstruction(c, float(t)) for c, t in zip(candidates, totals, strict=True)]
+    no_candidates = [name for name, cnt in zip(names, counts, strict=True) if cnt == 0]
+    return ObstructionReport(names, matrix, candidate_od, totals, updated, no_candidates)

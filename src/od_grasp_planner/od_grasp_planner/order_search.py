@@ -1,0 +1,190 @@
+"""Grasp order planning: minimise the obstruction an order leaves in the way, exactly when it can.
+
+Cost of an order (o_1 .. o_n) over an obstruction matrix M (n x n, M[i][j] = how much j
+obstructs grasping i; diagonal ignored):
+
+    J = sum_t sum_{s > t} M[o_t][o_s]  (+ sum_i M[i][n] when an unknown-obstacle column n is given)
+
+Each object pays the obstruction of the objects still present when it is grasped. The unknown
+obstacles are never removed, so every object pays its M[i][n] whatever the order: that term is a
+constant, added to every cost and bound alike (it changes no decision).
+
+Search: best-first branch and bound over the set R of objects still on the table (A* on the
+subset lattice; two prefixes with the same R share all completions, so only the cheaper is kept).
+Picking i from R costs ``row_R(i) = sum_{j in R, j != i} M[i][j]``. The lower bound on ordering
+R, with ``PM(S) = sum_{pairs {i, j} in S} min(M[i][j], M[j][i])`` (each pair pays one of its two
+entries), is
+
+    h(R) = min_{i in R} ( row_R(i) + PM(R \\ {i}) )   >=  min_{i in R} row_R(i)  (the reference bound)
+
+It is admissible (the first object of R pays row_R, the rest at least PM) and consistent, so the
+first complete order taken from the queue is optimal. The incumbent starts from the greedy order
+(repeatedly take the remaining object with the smallest row sum over the remaining objects),
+improved by adjacent swaps (swapping neighbours a, b changes J by M[b][a] - M[a][b]). Past the
+time limit the best order found is returned with ``optimal=False`` (unless the bound proves it).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+_REL_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class OrderResult:
+    """A grasp order: indices into the matrix rows, its cost J, whether it is proven optimal."""
+
+    order: list[int]
+    cost: float
+    optimal: bool
+    nodes_expanded: int
+
+
+def _split(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, n) matrix with zero diagonal and (n,) unknown column from an (n, n) or (n, n + 1) array."""
+    m = np.asarray(matrix, dtype=float)
+    if m.ndim != 2 or m.shape[1] not in (m.shape[0], m.shape[0] + 1):
+        raise ValueError(f"obstruction matrix must be (n, n) or (n, n + 1), got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError("obstruction matrix must be finite (no NaN or inf)")
+    n = m.shape[0]
+    square = m[:, :n].copy()
+    np.fill_diagonal(square, 0.0)
+    unknown = m[:, n].copy() if m.shape[1] == n + 1 else np.zeros(n)
+    return square, unknown
+
+
+def _cost(square: np.ndarray, order: list[int]) -> float:
+    p = square[np.ix_(order, order)]
+    return float(np.triu(p, 1).sum())
+
+
+def order_cost(matrix: np.ndarray, order: list[int]) -> float:
+    """J(order) (module docstring).
+
+    Args:
+        matrix: (n, n) or (n, n + 1) obstruction matrix.
+        order: a permutation of range(n).
+    Raises:
+        ValueError: a bad matrix, or an order that is not a permutation of range(n).
+    """
+    square, unknown = _split(matrix)
+    order = [int(i) for i in order]
+    if sorted(order) != list(range(len(square))):
+        raise ValueError(f"order must be a permutation of 0..{len(square) - 1}, got {order}")
+    return _cost(square, order) + float(unknown.sum())
+
+
+def _greedy(square: np.ndarray, remaining: list[int]) -> list[int]:
+    remaining = list(remaining)
+    rows = square[np.ix_(remaining, remaining)].sum(axis=1)
+    order = []
+    while remaining:
+        k = int(np.argmin(rows))
+        i = remaining.pop(k)
+        order.append(i)
+        rows = np.delete(rows, k) - square[remaining, i]
+    return order
+
+
+def greedy_order(matrix: np.ndarray) -> list[int]:
+    """Greedy order: repeatedly the remaining object with the smallest row sum over the remaining
+    objects (ties: lowest index). The unknown column, constant, plays no part."""
+    square, _ = _split(matrix)
+    return _greedy(square, list(range(len(square))))
+
+
+def _improve_by_swaps(square: np.ndarray, order: list[int]) -> list[int]:
+    order = list(order)
+    improved = True
+    while improved:
+        improved = False
+        for t in range(len(order) - 1):
+            a, b = order[t], order[t + 1]
+            if square[b, a] < square[a, b]:
+                order[t], order[t + 1] = b, a
+                improved = True
+    return order
+
+
+def plan_order(matrix: np.ndarray, time_limit_s: float = 0.1) -> OrderResult:
+    """Minimum-cost grasp order by best-first branch and bound; anytime past ``time_limit_s``.
+
+    Args:
+        matrix: (n, n) or (n, n + 1) obstruction matrix (obstruction_analysis.ObstructionReport.matrix).
+        time_limit_s: search budget in seconds (> 0).
+    Returns:
+        OrderResult; ``optimal`` is True when the order is proven to minimise J.
+    Raises:
+        ValueError: a bad matrix or a non-positive time limit.
+    """
+    if not time_limit_s > 0:
+        raise ValueError(f"time_limit_s must be positive, got {time_limit_s!r}")
+    deadline = time.perf_counter() + time_limit_s
+    square, unknown = _split(matrix)
+    n = len(square)
+    constant = float(unknown.sum())
+    if n == 0:
+        return OrderResult([], 0.0, True, 0)
+    best_order = _improve_by_swaps(square, _greedy(square, list(range(n))))
+    best = _cost(square, best_order)
+    pair_min = np.minimum(square, square.T)
+    tol = _REL_EPS * (1.0 + np.abs(square).sum())
+    counter = itertools.count()
+    full = (1 << n) - 1
+    # Queue entries: (f, tie, g, remaining mask, prefix, row_R vector, pair-min row vector, PM(R)).
+    heap = [(0.0, next(counter), 0.0, full, (), square.sum(axis=1), pair_min.sum(axis=1), pair_min.sum() / 2)]
+    best_g = {full: 0.0}
+    expanded = 0
+    optimal = False
+    while heap:
+        f, _, g, mask, prefix, rows, pm_rows, pm = heapq.heappop(heap)
+        if f >= best - tol:
+            optimal = True  # every open node is at least as costly as the incumbent
+            break
+        if g > best_g.get(mask, np.inf):
+            continue
+        if mask == 0:
+            best, best_order, optimal = g, list(prefix), True
+            break
+        if time.perf_counter() > deadline:
+            heapq.heappush(heap, (f, next(counter), g, mask, prefix, rows, pm_rows, pm))
+            break
+        expanded += 1
+        idx = [i for i in range(n) if mask >> i & 1]
+        child_rows = rows[None, :] - square[:, idx].T  # (c, n): row sums once idx[c] has gone
+        child_pm_rows = pm_rows[None, :] - pair_min[:, idx].T
+        child_pm = pm - pm_rows[idx]
+        child_g = g + rows[idx]
+        if len(idx) > 1:
+            spare = (child_rows - child_pm_rows)[:, idx]
+            np.fill_diagonal(spare, np.inf)
+            child_h = spare.min(axis=1) + child_pm
+        else:
+            child_h = np.zeros(1)
+        for c, i in enumerate(idx):
+            f_child = child_g[c] + child_h[c]
+            child_mask = mask & ~(1 << i)
+            if f_child >= best - tol or child_g[c] >= best_g.get(child_mask, np.inf):
+                continue
+            best_g[child_mask] = child_g[c]
+            heapq.heappush(heap, (f_child, next(counter), child_g[c], child_mask, prefix + (i,),
+                                  child_rows[c], child_pm_rows[c], child_pm[c]))
+    if not heap and not optimal:
+        optimal = True  # everything pruned against the incumbent
+    if not optimal and heap:
+        f, _, g, mask, prefix, _, _, _ = heap[0]
+        optimal = best <= f + tol
+        rest = [i for i in range(n) if mask >> i & 1]
+        candidate = _improve_by_swaps(square, list(prefix) + _greedy(square, rest))
+        cost = _cost(square, candidate)
+        if cost < best:
+            best, best_order = cost, candidate
+            optimal = best <= f + tol
+    return OrderResult(best_order, float(best) + constant, optimal, expanded)
