@@ -284,8 +284,11 @@ class BulletBackend:
             stopped = np.abs(self.robot.finger_velocities()).max() < cfg.stall_velocity_m_s
             still = still + 1 if stopped else 0
             done = (reached and stopped) or (still >= still_needed and steps * dt > 2 * cfg.stall_time_s)
-        reached = bool(np.abs(self.robot.finger_positions() - targets).max() < 1e-3)
         width = self.robot.opening_m()
+        if np.all(targets >= rd.FINGER_TRAVEL_M):  # closing: "reached" = closed on nothing
+            reached = width <= cfg.closed_width_m
+        else:
+            reached = bool(np.abs(self.robot.finger_positions() - targets).max() < 1e-3)
         touching = self._objects_in_both_fingers()
         if not done:
             reason = f"timeout: the fingers were still moving after {cfg.gripper_timeout_s:.1f} s"
