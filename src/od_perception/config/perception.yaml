@@ -27,7 +27,7 @@ perception_node:
     model_spacing_m: 0.004        # model surface sample spacing (ICP target, visibility test)
     radius_tolerance_m: 0.006     # fitted cylinder radius vs a model's radius
     length_slack_m: 0.015         # visible extent may exceed a model's size by this
-    hypotheses_per_model: 4       # best initial guesses per model refined by ICP each round
+    hypotheses_per_model: 3       # best initial guesses per model refined by ICP each round
     # Scoring and acceptance.
     inlier_distance_m: 0.004      # observed point this close to the model surface = inlier
     explained_distance_m: 0.008   # accepted object claims observed points this close

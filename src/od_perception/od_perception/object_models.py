@@ -42,11 +42,14 @@ class ModelCloud:
         """(N,) unsigned distance in metres of (N, 3) object-frame points to the model surface."""
         return np.abs(signed_distance(self.model, points_object))
 
-    def visible_samples(self, world_from_object: np.ndarray, viewpoint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame samples (K, 3) and normals (K, 3) facing ``viewpoint`` ((3,) world, metres)."""
+    def visible_samples(
+        self, world_from_object: np.ndarray, viewpoint: np.ndarray, stride: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame samples (K, 3) and normals (K, 3) facing ``viewpoint`` ((3,) world, metres);
+        ``stride`` > 1 takes every stride-th sample only."""
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
-        pts = self.points @ rot.T + t
-        nrm = self.normals @ rot.T
+        pts = self.points[::stride] @ rot.T + t
+        nrm = self.normals[::stride] @ rot.T
         facing = np.einsum("ij,ij->i", nrm, np.asarray(viewpoint, dtype=float) - pts) > 0.0
         return pts[facing], nrm[facing]
 

@@ -28,12 +28,20 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from od_grasp_planner.object_catalogue import ObjectModel
 from od_perception.cloud_preprocessing import TablePlane
 from od_perception.object_models import ModelCloud, signed_distance
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import Hypothesis
 from od_perception.registration import refine_pose_icp
+from od_perception.symmetry import rotation_error_modulo_symmetry
 from od_perception.visibility import RangeImage
+
+_ICP_SOURCE_DISTANCE_M = 0.02  # observed points farther from the initial surface are not registered
+_RANKING_STRIDE = 3
+_DUPLICATE_DISTANCE_M = 0.003
+_DUPLICATE_ANGLE_DEG = 3.0
+_MAX_ATTEMPTS_PER_K = 3
 
 
 @dataclass(frozen=True)
@@ -85,8 +93,12 @@ class HypothesisScorer:
         bound = float(np.linalg.norm(self.models[name].model.half_extents)) + 0.01
         return np.asarray(self.tree.query_ball_point(world_from_object[:3, 3], bound), dtype=int)
 
-    def evaluate(self, name: str, world_from_object: np.ndarray) -> Evaluation:
-        """Evaluation of model ``name`` at ``world_from_object`` given the objects accepted so far."""
+    def evaluate(self, name: str, world_from_object: np.ndarray, stride: int = 1) -> Evaluation:
+        """Evaluation of model ``name`` at ``world_from_object`` given the objects accepted so far.
+
+        ``stride`` > 1 uses every stride-th model sample (violation counts scaled back): a cheaper
+        score for ranking guesses.
+        """
         p = self.params
         cloud = self.models[name]
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
@@ -95,7 +107,7 @@ class HypothesisScorer:
         inlier = (dist < p.inlier_distance_m) & ~self.claimed[idx]
         n_in = int(inlier.sum())
         rmse = float(np.sqrt(np.mean(dist[inlier] ** 2))) if n_in else np.inf
-        visible, _ = cloud.visible_samples(world_from_object, self.camera)
+        visible, _ = cloud.visible_samples(world_from_object, self.camera, stride)
         cls = self.range_image.classify(visible, p.visibility_tolerance_m)
         below = self.table.height(visible) < -p.visibility_tolerance_m
         n_sup = int(np.sum((cls == 0) & ~below))
@@ -103,13 +115,13 @@ class HypothesisScorer:
         n_below = int(below.sum())
         n_overlap = 0
         if self.accepted:
-            samples = cloud.points @ rot.T + t
+            samples = cloud.points[::stride] @ rot.T + t
             for other in self.accepted:
                 o = other.world_from_object
                 inside = signed_distance(self.models[other.name].model, (samples - o[:3, 3]) @ o[:3, :3])
-                n_overlap += int(np.sum(inside < -p.visibility_tolerance_m))
+                n_overlap += stride * int(np.sum(inside < -p.visibility_tolerance_m))
         fitness = n_sup / max(n_sup + n_free + n_below, 1)
-        score = n_in - p.violation_weight * (n_free + n_below + n_overlap)
+        score = n_in - p.violation_weight * stride * (n_free + n_below) - p.violation_weight * n_overlap
         return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
 
     def is_acceptable(self, ev: Evaluation) -> bool:
@@ -125,33 +137,76 @@ class HypothesisScorer:
         """ICP of the unclaimed observed points near the hypothesis onto the model."""
         idx = self.local_points(name, world_from_object)
         idx = idx[~self.claimed[idx]]
-        return refine_pose_icp(self.models[name], self.points[idx], world_from_object, self.camera)
+        rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
+        near = self.models[name].distance((self.points[idx] - t) @ rot) < _ICP_SOURCE_DISTANCE_M
+        return refine_pose_icp(self.models[name], self.points[idx[near]], world_from_object, self.camera)
+
+
+@dataclass
+class _Candidate:
+    """A guess with its ranking score and the observed points it explained when ranked."""
+
+    hypothesis: Hypothesis
+    rank_score: float
+    inliers: np.ndarray
+    refined: np.ndarray | None = None
+    refined_claims: int = -1
+
+
+def _is_duplicate(model: ObjectModel, pose: np.ndarray, seen: list[np.ndarray]) -> bool:
+    return any(
+        np.linalg.norm(pose[:3, 3] - q[:3, 3]) < _DUPLICATE_DISTANCE_M
+        and rotation_error_modulo_symmetry(model, pose[:3, :3], q[:3, :3]) < _DUPLICATE_ANGLE_DEG
+        for q in seen
+    )
+
+
+def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, list[_Candidate]]:
+    by_model: dict[str, list[_Candidate]] = {}
+    for h in hypotheses:
+        ev = scorer.evaluate(h.name, h.world_from_object, _RANKING_STRIDE)
+        inliers = ev.local_index[ev.local_distance < scorer.params.inlier_distance_m]
+        by_model.setdefault(h.name, []).append(_Candidate(h, ev.score, inliers))
+    return by_model
+
+
+def _best_of_model(
+    scorer: HypothesisScorer, name: str, candidates: list[_Candidate]
+) -> tuple[Evaluation, np.ndarray] | None:
+    """Refine the most promising guesses of one model (claimed points discounted); best acceptable."""
+    k = scorer.params.hypotheses_per_model
+    claims = [int(scorer.claimed[c.inliers].sum()) for c in candidates]
+    order = np.argsort([-(c.rank_score - n) for c, n in zip(candidates, claims, strict=True)], kind="stable")
+    model = scorer.models[name].model
+    seen: list[np.ndarray] = []
+    best: tuple[Evaluation, np.ndarray] | None = None
+    for attempt, j in enumerate(order):
+        c = candidates[j]
+        if len(seen) >= k or attempt >= _MAX_ATTEMPTS_PER_K * k or c.rank_score - claims[j] < scorer.params.min_inliers:
+            break
+        if c.refined is None or c.refined_claims != claims[j]:
+            c.refined, c.refined_claims = scorer.refine(name, c.hypothesis.world_from_object), claims[j]
+        if _is_duplicate(model, c.refined, seen):
+            continue
+        seen.append(c.refined)
+        ev = scorer.evaluate(name, c.refined)
+        if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
+            best = (ev, c.refined)
+    return best
 
 
 def select_objects(
     scorer: HypothesisScorer, hypotheses: list[Hypothesis], max_objects: int | None = None
 ) -> list[Selected]:
     """Greedy hypothesis selection (see module docstring); returns the accepted objects in order."""
-    by_model: dict[str, list[tuple[float, int]]] = {}
-    for i, h in enumerate(hypotheses):
-        by_model.setdefault(h.name, []).append((scorer.evaluate(h.name, h.world_from_object).score, i))
-    for ranked in by_model.values():
-        ranked.sort(key=lambda s: -s[0])
-    refined: dict[int, tuple[np.ndarray, int]] = {}
-    k = scorer.params.hypotheses_per_model
+    by_model = _rank(scorer, hypotheses)
     limit = max_objects if max_objects is not None else len(by_model)
     while by_model and len(scorer.accepted) < limit:
         best: tuple[Evaluation, str, np.ndarray] | None = None
-        for name, ranked in by_model.items():
-            for _, i in ranked[:k]:
-                h = hypotheses[i]
-                n_claimed = int(scorer.claimed[scorer.local_points(name, h.world_from_object)].sum())
-                if i not in refined or refined[i][1] != n_claimed:
-                    refined[i] = (scorer.refine(name, h.world_from_object), n_claimed)
-                pose = refined[i][0]
-                ev = scorer.evaluate(name, pose)
-                if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
-                    best = (ev, name, pose)
+        for name, candidates in by_model.items():
+            found = _best_of_model(scorer, name, candidates)
+            if found is not None and (best is None or found[0].score > best[0].score):
+                best = (found[0], name, found[1])
         if best is None:
             break
         ev, name, pose = best

@@ -45,7 +45,7 @@ class PerceptionParams:
     model_spacing_m: float = 0.004
     radius_tolerance_m: float = 0.006
     length_slack_m: float = 0.015
-    hypotheses_per_model: int = 4
+    hypotheses_per_model: int = 3
     inlier_distance_m: float = 0.004
     explained_distance_m: float = 0.008
     visibility_cell_rad: float = 0.003

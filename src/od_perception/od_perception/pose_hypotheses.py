@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from od_grasp_planner.object_catalogue import ObjectModel
+from od_perception.symmetry import canonical_rotation
 
 
 @dataclass(frozen=True)
@@ -126,57 +127,77 @@ def cylinder_side_guesses(model: ObjectModel, fit: SegmentFit, radius_tol_m: flo
     return [_transform(rot, fit.axis_point + t * axis) for t in sorted(centres)]
 
 
-def planar_guesses(model: ObjectModel, points: np.ndarray, fit: SegmentFit, slack_m: float) -> list[np.ndarray]:
-    """Box-face and cylinder-cap guesses for ``model`` on a planar segment."""
-    n = fit.plane_normal
-    basis = frame_with_axis(n)
+@dataclass(frozen=True)
+class FaceRectangle:
+    """Minimum-area rectangle of a planar segment: centre (3,), in-plane axes u, v, sizes (2,)."""
+
+    centre: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    size: np.ndarray
+    normal: np.ndarray
+
+
+def face_rectangle(points: np.ndarray, fit: SegmentFit) -> FaceRectangle:
+    """The bounding rectangle of a planar segment in its plane (world frame, metres)."""
+    basis = frame_with_axis(fit.plane_normal)
     centre2, axes2, size2 = min_area_rectangle((points - fit.centroid) @ basis[:, :2])
-    u = basis[:, :2] @ axes2[0]
-    v = basis[:, :2] @ axes2[1]
-    centre = fit.centroid + basis[:, :2] @ centre2
+    return FaceRectangle(fit.centroid + basis[:, :2] @ centre2, basis[:, :2] @ axes2[0], basis[:, :2] @ axes2[1],
+                         size2, fit.plane_normal)
+
+
+def planar_guesses(model: ObjectModel, rect: FaceRectangle, slack_m: float, merge_m: float = 0.08) -> list[np.ndarray]:
+    """Box-face and cylinder-cap guesses for ``model`` on a planar segment's rectangle.
+
+    A face guess is made when the rectangle fits the model face within ``slack_m``, or exceeds it
+    along one side by at most ``merge_m`` (coplanar faces of touching boxes merged into one segment).
+    """
+    n, u, v, size = rect.normal, rect.u, rect.v, rect.size
     if model.shape == "cylinder":
-        if size2.max() > 2 * model.radius + slack_m:
+        if size.max() > 2 * model.radius + slack_m:
             return []
-        return [_transform(frame_with_axis(n), centre - n * model.height / 2.0)]
+        return [_transform(frame_with_axis(n), rect.centre - n * model.height / 2.0)]
     half = np.asarray(model.half_extents)
     out = []
     for k in range(3):
         i, j = [a for a in range(3) if a != k]
         for du in (u, v):
+            face_u, face_v = (half[i], half[j]) if du is u else (half[j], half[i])
+            excess = size - 2 * np.array([face_u, face_v])
+            if np.any(excess > slack_m + merge_m) or np.sum(excess > slack_m) > 1:
+                continue
             rot = np.zeros((3, 3))
-            rot[:, k], rot[:, i] = n, du
-            rot[:, j] = np.cross(n, du)
+            rot[:, k], rot[:, i], rot[:, j] = n, du, np.cross(n, du)
             if np.linalg.det(rot) < 0:
                 rot[:, j] *= -1.0
-            face_u, face_v = (half[i], half[j]) if du is u else (half[j], half[i])
-            if size2[0] > 2 * face_u + slack_m * 8 or size2[1] > 2 * face_v + slack_m * 8:
-                continue
-            face_centres = [centre]
-            if size2[0] < 2 * face_u - slack_m or size2[1] < 2 * face_v - slack_m or size2[0] > 2 * face_u + slack_m \
-                    or size2[1] > 2 * face_v + slack_m:
+            face_centres = [rect.centre]
+            if np.any(np.abs(excess) > slack_m):
                 for su in (-1.0, 1.0):
                     for sv in (-1.0, 1.0):
-                        corner = centre + su * size2[0] / 2 * u + sv * size2[1] / 2 * v
+                        corner = rect.centre + su * size[0] / 2 * u + sv * size[1] / 2 * v
                         face_centres.append(corner - su * face_u * u - sv * face_v * v)
             out += [_transform(rot, fc - n * half[k]) for fc in face_centres]
-    return _dedupe_box(out, half)
+    return _dedupe_box(model, out)
 
 
-def _dedupe_box(poses: list[np.ndarray], half: np.ndarray) -> list[np.ndarray]:
-    """Drop guesses equal to an earlier one up to the box's symmetry (same centre, same axes)."""
-    kept: list[np.ndarray] = []
-    for p in poses:
-        same = False
-        for q in kept:
-            if np.linalg.norm(p[:3, 3] - q[:3, 3]) < 1e-3:
-                m = np.abs(q[:3, :3].T @ p[:3, :3])
-                perm = np.argmax(m, axis=0)
-                if np.all(m.max(axis=0) > 0.99) and np.allclose(half[perm], half, atol=1e-4):
-                    same = True
-                    break
-        if not same:
-            kept.append(p)
-    return kept
+def _dedupe_box(model: ObjectModel, poses: list[np.ndarray]) -> list[np.ndarray]:
+    """Drop guesses equal to an earlier one up to the box's symmetry (centre within 1 mm)."""
+    if len(poses) < 2:
+        return poses
+    keys = np.array([np.concatenate([p[:3, 3] / 1e-3, canonical_rotation(model, p[:3, :3]).ravel() / 1e-3])
+                     for p in poses])
+    _, first = np.unique(np.round(keys).astype(np.int64), axis=0, return_index=True)
+    return [poses[i] for i in sorted(first)]
+
+
+def lowest_height(model: ObjectModel, world_from_object: np.ndarray, normal: np.ndarray, offset: float) -> float:
+    """Signed height (metres) of the model's lowest point above the plane normal . p + offset = 0."""
+    rot, centre = world_from_object[:3, :3], world_from_object[:3, 3]
+    h = float(centre @ normal + offset)
+    if model.shape == "cylinder":
+        c = abs(float(rot[:, 2] @ normal))
+        return h - c * model.height / 2.0 - model.radius * np.sqrt(max(1.0 - c * c, 0.0))
+    return h - float(np.abs(rot.T @ normal) @ np.asarray(model.half_extents))
 
 
 def _transform(rot: np.ndarray, centre: np.ndarray) -> np.ndarray:

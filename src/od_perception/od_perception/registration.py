@@ -34,7 +34,7 @@ class IcpStage:
     iterations: int
 
 
-DEFAULT_STAGES = (IcpStage(0.02, 0.01, 15), IcpStage(0.008, 0.004, 15))
+DEFAULT_STAGES = (IcpStage(0.02, 0.01, 10), IcpStage(0.008, 0.004, 10))
 
 
 def _cloud(points: np.ndarray, normals: np.ndarray | None = None) -> o3d.geometry.PointCloud:

@@ -19,6 +19,7 @@ closest to world x. Angles in degrees where stated, rotations as 3x3 matrices.
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -30,7 +31,13 @@ _TIE_TOLERANCE = 1e-6
 
 def box_symmetry_rotations(half_extents: np.ndarray, tolerance_m: float = 1e-4) -> np.ndarray:
     """(K, 3, 3) proper rotations mapping a box with ``half_extents`` (metres) onto itself."""
-    half = np.asarray(half_extents, dtype=float)
+    key = tuple(np.round(np.asarray(half_extents, dtype=float) / tolerance_m).astype(int))
+    return _box_symmetries(key, tolerance_m).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _box_symmetries(key: tuple[int, ...], tolerance_m: float) -> np.ndarray:
+    half = np.asarray(key, dtype=float) * tolerance_m
     out = []
     for perm in itertools.permutations(range(3)):
         if np.any(np.abs(half[list(perm)] - half) > tolerance_m):
@@ -38,7 +45,7 @@ def box_symmetry_rotations(half_extents: np.ndarray, tolerance_m: float = 1e-4) 
         for signs in itertools.product((-1.0, 1.0), repeat=3):
             m = np.zeros((3, 3))
             m[np.arange(3), perm] = signs
-            if np.linalg.det(m) > 0:
+            if round(float(np.linalg.det(m))) == 1:
                 out.append(m)
     return np.array(out)
 
