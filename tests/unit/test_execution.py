@@ -154,7 +154,10 @@ def test_malformed_trajectories_raise(world):
     with pytest.raises(ValueError, match="shape"):
         backend.execute_trajectory([0.0, 1.0], [q])
     with pytest.raises(ValueError, match="increase strictly"):
-        backend.execute_trajectory([0.0, 0.0], [q, q])
+        backend.execute_trajectory([0.0, 0.0], [q, q + 0.1])
+    with pytest.raises(ValueError, match="increase strictly"):
+        backend.execute_trajectory([0.0, 1.0, 0.5], [q, q + 0.1, q + 0.2])
+    assert backend.execute_trajectory([0.0, 0.0, 0.5], [q, q, q - 0.1]).success  # a repeated point is dropped
     with pytest.raises(ValueError, match="finite"):
         backend.execute_trajectory([0.0, np.nan], [q, q])
 

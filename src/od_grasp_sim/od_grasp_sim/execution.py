@@ -33,6 +33,7 @@ FALLEN_REGION_X = (0.5, 0.8)
 FALLEN_REGION_ABS_Y = 0.15
 FALLEN_DROP_Z_M = 0.01
 FALLEN_SHIFT_XY_M = 0.10
+DUPLICATE_POINT_RAD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,8 @@ class BulletBackend:
         """Follow a joint trajectory; see the module docstring.
 
         Args:
-            times: (K,) seconds from now, strictly increasing, times[0] >= 0.
+            times: (K,) seconds from now, strictly increasing, times[0] >= 0 (a point repeating
+                the previous one, same time and joints, is dropped).
             positions: (K, 6) joint angles, radians.
         Returns:
             ExecutionResult (failures carry a reason; the arm then holds where it is).
@@ -375,6 +377,10 @@ def _check_trajectory(times: np.ndarray, positions: np.ndarray) -> tuple[np.ndar
         raise ValueError("a trajectory needs at least one point")
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions))):
         raise ValueError("trajectory times and positions must be finite")
+    # A repeated point (same time, same joints) is harmless: keep the first of each run.
+    repeated = (np.diff(times) == 0) & (np.abs(np.diff(positions, axis=0)).max(axis=1) <= DUPLICATE_POINT_RAD)
+    keep = np.concatenate([[True], ~repeated])
+    times, positions = times[keep], positions[keep]
     if times[0] < 0 or np.any(np.diff(times) <= 0):
-        raise ValueError("trajectory times must start at >= 0 s and increase strictly")
+        raise ValueError("trajectory times must start at >= 0 s and increase strictly (except repeated points)")
     return times, positions
