@@ -253,7 +253,7 @@ def plan_cartesian_line(
     if a.shape != (4, 4) or b.shape != (4, 4) or not step_m > 0:
         raise ValueError("tip poses must be (4, 4) transforms and step_m positive")
     length = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
-    n = max(1, math.ceil(length / step_m))
+    n = max(1, math.ceil(length / step_m - 1e-9))
     qa, qb = matrix_to_quaternion(a[:3, :3]), matrix_to_quaternion(b[:3, :3])
     path = [q_prev]
     reason = ""

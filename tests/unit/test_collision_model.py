@@ -1,0 +1,113 @@
+"""python-fcl robot / gripper / table / object collision model (collision_model.py)."""
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.collision_model import TABLE_NAME, CollisionModel
+from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.robot_description import DROP_JOINTS, HOME_JOINTS, MAX_OPENING_M
+from od_grasp_planner.scene_files import Scene, SceneObject
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    return load_catalogue()
+
+
+@pytest.fixture()
+def model(catalogue):
+    return CollisionModel(catalogue)
+
+
+def _tip_pose(position, approach=(1.0, 0.0, 0.0)):
+    """Tip frame at ``position`` with x = approach (horizontal) and z up."""
+    x = np.asarray(approach, dtype=float)
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, 1.0])
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = x, np.cross(z, x), z, position
+    return t
+
+
+def test_home_and_drop_are_valid(model):
+    assert model.is_valid(HOME_JOINTS)
+    assert model.is_valid(DROP_JOINTS)
+    assert not model.check(HOME_JOINTS).collides
+
+
+def test_gripper_pushed_into_the_table_collides_with_it(model):
+    # tip 1 cm below the table top, pointing straight down, above the table's centre
+    pose = np.eye(4)
+    pose[:3, :3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
+    pose[:3, 3] = [0.45, 0.0, 0.01]
+    q = inverse_kinematics(pose)[0]
+    assert not model.is_valid(q)
+    report = model.check(q)
+    assert report.collides
+    assert any(other == TABLE_NAME for _body, other in report.pairs)
+
+
+def test_object_between_the_fingers_only_collides_when_they_are_too_close(model, catalogue):
+    centre = np.array([0.60, 0.0, 0.02 + 0.0825])  # binggan (radius 0.035) standing on the table
+    model.set_scene(Scene([SceneObject("binggan", np.concatenate([centre, [0, 0, 0, 1]]))]))
+    q = inverse_kinematics(_tip_pose(centre))[0]
+    assert model.is_valid(q, opening_m=0.09)  # 1 cm clearance each side
+    assert not model.is_valid(q, opening_m=0.05)  # fingers inside the can
+    assert model.is_valid(q, opening_m=0.05, ignore=("binggan",))
+    pairs = model.check(q, opening_m=0.05).pairs
+    assert ("finger_left", "binggan") in pairs and ("finger_right", "binggan") in pairs
+    # padding turns near misses into reported pairs
+    assert not model.check(q, opening_m=0.09).collides
+    assert model.check(q, opening_m=0.09, padding_m=0.02).collides
+
+
+def test_unknown_obstacle_box_and_set_scene_replacement(model):
+    q = HOME_JOINTS
+    flange = forward_kinematics(q, tool_offset_m=0.0)[:3, 3]
+    model.set_scene(Scene([], [(flange, np.array([0.02, 0.02, 0.02]))]))
+    assert not model.is_valid(q)
+    model.set_scene(Scene())
+    assert model.is_valid(q)
+
+
+def test_gripper_folded_onto_the_base_is_a_self_collision(model):
+    # wrist bent so the gripper points back down at the robot's own base
+    q = np.array([0.0, -0.3, 1.2, 0.0, 2.09, 0.0])
+    report = model.check(q)
+    assert report.collides
+    assert any(b in ("base_link", "link_1", "link_2", "link_3") for _a, b in report.pairs)
+    assert not model.is_valid(q)
+
+
+def test_fast_and_full_checks_agree_on_random_configurations(model, catalogue):
+    model.set_scene(Scene([SceneObject("leshi", np.array([0.6, 0.1, 0.123, 0, 0, 0, 1]))]))
+    rng = np.random.default_rng(4)
+    qs = rng.uniform([-1.5, -1.0, -1.0, -2.0, -2.0, -3.0], [1.5, 1.5, 1.2, 2.0, 2.0, 3.0], (300, 6))
+    fast = np.array([model.is_valid(q, 0.08) for q in qs])
+    full = np.array([not model.check(q, 0.08).collides for q in qs])
+    np.testing.assert_array_equal(fast, full)
+    assert 0 < fast.sum() < len(qs)
+    assert model.first_invalid(qs[fast], 0.08) == -1
+    assert model.is_valid_many(qs[fast][:10], 0.08)
+    assert model.first_invalid(qs, 0.08) == int(np.argmin(fast))
+
+
+def test_attached_object_moves_with_the_hand(model, catalogue):
+    centre = np.array([0.60, 0.0, 0.02 + 0.0825])
+    lifted = np.array([0.60, 0.0, 0.33])  # can top at 0.4125, palm top at 0.3675
+    model.set_scene(Scene(
+        [SceneObject("binggan", np.concatenate([centre, [0, 0, 0, 1]]))],
+        [(np.array([0.60, 0.0, 0.40]), np.array([0.1, 0.1, 0.01]))],
+    ))
+    q_grasp = inverse_kinematics(_tip_pose(centre))[0]
+    q_lift = inverse_kinematics(_tip_pose(lifted))[0]
+    assert model.is_valid(q_lift, MAX_OPENING_M, ignore=("binggan",))
+    model.attach("binggan", q_grasp)
+    assert model.attached_name == "binggan"
+    assert not model.is_valid(q_grasp, 0.07)  # the carried can still stands on the table (touching counts)...
+    q_up = inverse_kinematics(_tip_pose(centre + [0.0, 0.0, 0.01]), q_ref=q_grasp)[0]
+    assert model.is_valid(q_up, 0.07)  # ...is free 1 cm above it, never checked against the fingers...
+    assert not model.is_valid(q_lift, 0.07)  # ...and hits the box when raised into it
+    model.detach()
+    assert model.is_valid(q_lift, 0.07, ignore=("binggan",))

@@ -1,0 +1,116 @@
+"""OMPL joint planning, Cartesian lines and time parameterisation (motion_planning.py)."""
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.collision_model import CollisionModel
+from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
+from od_grasp_planner.motion_planning import (
+    interpolate_joint_path,
+    path_is_valid,
+    plan_cartesian_line,
+    plan_joint_path,
+    time_parameterise,
+)
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.robot_description import HOME_JOINTS, JOINT_LOWER, JOINT_MAX_VELOCITY, JOINT_UPPER
+from od_grasp_planner.scene_files import Scene
+
+# A post in front of the robot that the home pose sweeps through when turning joint 1.
+POST = (np.array([0.30, 0.0, 0.15]), np.array([0.04, 0.04, 0.15]))
+Q_RIGHT = HOME_JOINTS + [-0.9, 0, 0, 0, 0, 0]
+Q_LEFT = HOME_JOINTS + [0.9, 0, 0, 0, 0, 0]
+
+
+@pytest.fixture(scope="module")
+def model():
+    m = CollisionModel(load_catalogue())
+    m.set_scene(Scene([], [POST]))
+    return m
+
+
+def test_interpolation_keeps_waypoints_and_bounds_steps():
+    path = np.array([np.zeros(6), [0.5, 0, 0, 0, 0, -0.2], [0.5, 0.1, 0, 0, 0, -0.2]])
+    dense = interpolate_joint_path(path, 0.01)
+    assert np.abs(np.diff(dense, axis=0)).max() <= 0.01 + 1e-12
+    for waypoint in path:
+        assert np.min(np.abs(dense - waypoint).max(axis=1)) < 1e-12
+    np.testing.assert_array_equal(dense[0], path[0])
+    np.testing.assert_array_equal(dense[-1], path[-1])
+    with pytest.raises(ValueError):
+        interpolate_joint_path(np.zeros((3, 5)), 0.01)
+
+
+def test_time_parameterisation_respects_speed_limits():
+    path = np.array([np.zeros(6), [1.0, 0, 0, 0, 0, 0], [1.0, 0, 0, 0, 0, 3.0]])
+    times, positions = time_parameterise(path)
+    t1 = 1.0 / JOINT_MAX_VELOCITY[0]
+    np.testing.assert_allclose(times, [0.0, t1, t1 + 3.0 / JOINT_MAX_VELOCITY[5]])
+    np.testing.assert_array_equal(positions, path)
+    slow, _ = time_parameterise(path, speed_fraction=0.5)
+    np.testing.assert_allclose(slow, 2 * times)
+    with pytest.raises(ValueError):
+        time_parameterise(path, speed_fraction=0.0)
+
+
+def test_direct_segment_is_used_in_free_space():
+    free = CollisionModel(load_catalogue())
+    plan = plan_joint_path(Q_RIGHT, Q_LEFT, free.validity_fn())
+    assert plan.success and plan.path.shape == (2, 6)
+    assert "direct" in plan.reason
+
+
+def test_rrtconnect_goes_around_the_post_and_every_interpolated_state_is_valid(model):
+    fn = model.validity_fn()
+    assert fn(Q_RIGHT) and fn(Q_LEFT)
+    assert not path_is_valid(np.stack([Q_RIGHT, Q_LEFT]), fn)  # the straight sweep hits the post
+    plan = plan_joint_path(Q_RIGHT, Q_LEFT, fn, time_limit_s=2.0, seed=5)
+    assert plan.success, plan.reason
+    assert plan.path.shape[0] >= 3
+    np.testing.assert_allclose(plan.path[0], Q_RIGHT)
+    np.testing.assert_allclose(plan.path[-1], Q_LEFT)
+    assert np.all(plan.path >= JOINT_LOWER) and np.all(plan.path <= JOINT_UPPER)
+    dense = interpolate_joint_path(plan.path, np.radians(0.5))
+    assert all(fn(q) for q in dense)
+
+
+def test_same_seed_gives_the_same_path(model):
+    fn = model.validity_fn()
+    a = plan_joint_path(Q_RIGHT, Q_LEFT, fn, seed=11)
+    b = plan_joint_path(Q_RIGHT, Q_LEFT, fn, seed=11)
+    assert a.success and b.success
+    np.testing.assert_array_equal(a.path, b.path)
+
+
+def test_failures_are_results_with_reasons(model):
+    blocked = HOME_JOINTS.copy()
+    blocked[0] = 0.0  # gripper inside the post
+    assert not model.is_valid(blocked)
+    plan = plan_joint_path(Q_RIGHT, blocked, model.validity_fn())
+    assert not plan.success and "goal" in plan.reason and plan.path.shape == (0, 6)
+    outside = Q_RIGHT.copy()
+    outside[2] = 2.0
+    plan = plan_joint_path(outside, Q_LEFT, model.validity_fn())
+    assert not plan.success and "limits" in plan.reason
+    walls = lambda q: abs(q[0]) > 0.5  # noqa: E731 - joint 1 may never cross zero: no path exists
+    plan = plan_joint_path(Q_RIGHT, Q_LEFT, walls, time_limit_s=0.2)
+    assert not plan.success and "RRTConnect" in plan.reason
+
+
+def test_cartesian_line_stays_on_the_branch_and_stops_at_an_obstacle():
+    start = np.eye(4)
+    start[:3, 3] = [0.5, 0.0, 0.3]  # approach +x, fingertips 3.5 cm ahead of the tip
+    end = start.copy()
+    end[0, 3] += 0.05
+    q0 = inverse_kinematics(start)[0]
+    free = CollisionModel(load_catalogue())
+    line = plan_cartesian_line(q0, start, end, free.validity_fn(), step_m=0.005)
+    assert line.success and line.fraction == 1.0 and line.path.shape == (11, 6)
+    np.testing.assert_allclose(forward_kinematics(line.path[-1]), end, atol=1e-9)
+    assert np.abs(np.diff(line.path, axis=0)).max() < 0.1
+    # a plate whose face is 3 cm ahead of the fingertips: touching it at 3 cm counts, 2.5 cm are reached
+    blocked = CollisionModel(load_catalogue())
+    blocked.set_scene(Scene([], [(np.array([0.57, 0.0, 0.3]), np.array([0.005, 0.2, 0.2]))]))
+    line = plan_cartesian_line(q0, start, end, blocked.validity_fn(), step_m=0.005)
+    assert not line.success and line.fraction == pytest.approx(0.5)
+    assert "collision" in line.reason
