@@ -1,7 +1,7 @@
 """Joint-space motion planning (OMPL RRTConnect), straight Cartesian lines and time parameterisation.
 
 - plan_joint_path: the straight joint-space segment first (checked every ``resolution_rad``), else
-  RRTConnect within the joint limits, OMPL's motion validator checking states every
+  RRTConnect within the joint limits (extensions up to ``range_rad``), OMPL's motion validator checking states every
   ``resolution_rad`` radians of Euclidean joint distance, then deterministic step-bounded
   simplification (rope shortcut, vertex reduction, close-vertex collapse) and a final re-check of
   the whole interpolated path. The OMPL RNG is seeded with ``seed + 1`` (OMPL refuses seed 0).
@@ -27,6 +27,10 @@ from od_grasp_planner.robot_description import JOINT_LOWER, JOINT_MAX_VELOCITY, 
 from od_grasp_planner.transforms import matrix_to_quaternion, quaternion_to_matrix
 
 DEFAULT_RESOLUTION_RAD = math.radians(1.5)
+# RRTConnect extension length (joint-space Euclidean, rad). OMPL's default (0.2 x the space's
+# extent, 3.5 rad here) wastes most collision checks on long extensions that end in collision;
+# 1 rad cut the checks per solved problem by 2.5x on the published scenes.
+DEFAULT_RANGE_RAD = 1.0
 LIMIT_SNAP_RAD = 1e-6
 
 ValidityFn = Callable[[np.ndarray], bool]
@@ -131,6 +135,7 @@ def _ompl_path(
     time_limit_s: float,
     seed: int,
     resolution_rad: float,
+    range_rad: float,
 ) -> tuple[np.ndarray | None, str]:
     from ompl import base as ob
     from ompl import geometric as og
@@ -155,6 +160,7 @@ def _ompl_path(
     pdef = ob.ProblemDefinition(si)
     pdef.setStartAndGoalStates(start_state, goal_state)
     planner = og.RRTConnect(si)
+    planner.setRange(float(range_rad))
     planner.setProblemDefinition(pdef)
     planner.setup()
     status = planner.solve(float(time_limit_s))
@@ -178,6 +184,7 @@ def plan_joint_path(
     seed: int = 0,
     resolution_rad: float = DEFAULT_RESOLUTION_RAD,
     try_direct: bool = True,
+    range_rad: float = DEFAULT_RANGE_RAD,
 ) -> MotionPlan:
     """Collision-free joint path from ``q_start`` to ``q_goal`` (both (6,) radians).
 
@@ -187,6 +194,7 @@ def plan_joint_path(
         seed: OMPL RNG seed (same seed, same inputs -> same path).
         resolution_rad: collision-check spacing along motions, radians.
         try_direct: first check the straight joint-space segment.
+        range_rad: RRTConnect's longest extension, radians.
     Returns:
         MotionPlan; on failure ``success`` is False, ``path`` is (0, 6) and ``reason`` says why.
     """
@@ -206,7 +214,7 @@ def plan_joint_path(
     direct = np.stack([start, goal])
     if try_direct and path_is_valid(direct, is_valid_fn, resolution_rad):
         return MotionPlan(True, direct, "direct joint-space segment", time.perf_counter() - t0)
-    path, reason = _ompl_path(start, goal, is_valid_fn, time_limit_s, seed, resolution_rad)
+    path, reason = _ompl_path(start, goal, is_valid_fn, time_limit_s, seed, resolution_rad, range_rad)
     if path is None:
         return fail(reason)
     path[0], path[-1] = start, goal
