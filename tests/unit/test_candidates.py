@@ -1,0 +1,116 @@
+"""Candidate selection: the reference's angle filters, the tilted-object lower-side filter, the table
+filters and the relative pose score S(P)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.candidates import CandidateParams, select_candidates
+from od_grasp_planner.grasp_database import GraspDatabase
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.robot_description import gripper_boxes
+from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
+from od_grasp_planner.transforms import angle_between, make_transform, matrix_to_pose, rotation_about_axis
+
+SCENES = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "zhao2021"
+TABLE_TOP = 0.02
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    return load_catalogue()
+
+
+@pytest.fixture(scope="module")
+def database(catalogue, tmp_path_factory):
+    return GraspDatabase.load(catalogue, cache_dir=tmp_path_factory.mktemp("grasps"))
+
+
+def _obj(name, rotation, position):
+    return SceneObject(name, matrix_to_pose(make_transform(rotation, np.asarray(position, dtype=float))))
+
+
+def _box_points(world_from_tip, opening, n=5):
+    u = np.linspace(-1, 1, n)
+    grid = np.stack(np.meshgrid(u, u, u, indexing="ij"), -1).reshape(-1, 3)
+    pts = [grid * half + centre for centre, half in gripper_boxes(opening)]
+    return np.concatenate(pts) @ world_from_tip[:3, :3].T + world_from_tip[:3, 3]
+
+
+def test_standing_can_passes_the_angle_filters_and_scores(catalogue, database):
+    scene = Scene([_obj("leshi", np.eye(3), [0.65, 0.05, TABLE_TOP + 0.103])])
+    cands = select_candidates(scene, catalogue, database)
+    assert len(cands) > 20
+    o = scene.objects[0].pose[:3]
+    bearing = np.array([o[0], o[1], 0.0])
+    for c in cands:
+        a = c.approach
+        assert angle_between(a, bearing) < 1.6
+        assert angle_between(a, np.array([0.0, 0.0, -1.0])) < 1.6
+        p = c.world_from_pregrasp[:3, 3]
+        expected = 1 - np.linalg.norm(p - np.array([0.0, 0.0, 0.1])) + np.cos(angle_between(a, bearing))
+        assert c.score == pytest.approx(expected)
+        assert np.allclose(p, c.world_from_grasp[:3, 3] - 0.05 * a)
+    approaches = np.array([c.approach for c in cands])
+    assert np.any((np.abs(approaches[:, 2]) < 0.05) & (approaches @ bearing / np.linalg.norm(bearing) > 0.95))
+    assert np.any(approaches[:, 2] < -0.99)  # top grasps
+    # The database grasps that point back at the robot were all dropped.
+    all_world = np.einsum("ij,kj->ki", scene.objects[0].world_from_object[:3, :3],
+                          database.for_object("leshi").object_from_grasp[:, :3, 0])
+    assert len(cands) < np.sum(all_world @ bearing > -1.0)
+
+
+def test_no_candidate_reaches_into_the_table(catalogue, database):
+    lying = rotation_about_axis(np.array([1.0, 0, 0]), np.pi / 2)
+    scene = Scene([_obj("mofang", np.eye(3), [0.6, -0.05, TABLE_TOP + 0.03]),
+                   _obj("weiquan", lying, [0.7, 0.05, TABLE_TOP + 0.023])])
+    cands = select_candidates(scene, catalogue, database)
+    assert {c.object_name for c in cands} == {"mofang", "weiquan"}
+    for c in cands:
+        for pose in (c.world_from_grasp, c.world_from_pregrasp):
+            pts = _box_points(pose, c.opening_m)
+            over_table = (np.abs(pts[:, 0] - 0.65) <= 0.25) & (np.abs(pts[:, 1]) <= 0.25)
+            assert np.all(pts[over_table, 2] >= TABLE_TOP - 1e-9)
+            assert pose[2, 3] >= TABLE_TOP + 0.005
+
+
+def test_lower_side_of_a_leaning_can_is_dropped(catalogue, database):
+    tilt = rotation_about_axis(np.array([0.0, 1.0, 0.0]), np.deg2rad(-45))  # top leans towards the robot
+    scene = Scene([_obj("leshi", tilt, [0.65, 0.0, 0.12])])
+    kept = select_candidates(scene, catalogue, database)
+    everything = select_candidates(scene, catalogue, database, CandidateParams(tilt_threshold_rad=np.pi))
+    axis = tilt @ np.array([0.0, 0.0, 1.0])
+    up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    up /= np.linalg.norm(up)
+    o = np.array([0.65, 0.0, 0.12])
+    side = np.array([(c.world_from_pregrasp[:3, 3] - o) @ up for c in everything])
+    assert np.sum(side < 0) > 5
+    assert len(kept) == np.sum(side >= -1e-9)
+    assert all((c.world_from_pregrasp[:3, 3] - o) @ up >= -1e-9 for c in kept)
+
+
+def test_upright_can_is_not_subject_to_the_lower_side_filter(catalogue, database):
+    slight = rotation_about_axis(np.array([0.0, 1.0, 0.0]), 0.1)  # below the 0.17 rad threshold
+    scene = Scene([_obj("leshi", slight, [0.65, 0.0, 0.125])])
+    a = select_candidates(scene, catalogue, database)
+    b = select_candidates(scene, catalogue, database, CandidateParams(tilt_threshold_rad=np.pi))
+    assert len(a) == len(b)
+
+
+def test_unknown_object_raises_value_error(catalogue, database):
+    with pytest.raises(ValueError, match="teapot"):
+        select_candidates(Scene([SceneObject("teapot", np.array([0.6, 0, 0.1, 0, 0, 0, 1.0]))]), catalogue, database)
+
+
+def test_published_scenes_give_candidates_for_every_object(catalogue, database):
+    if not SCENES.is_dir():
+        pytest.skip(f"published scenes not found at {SCENES}")
+    files = sorted(SCENES.glob("*/*.txt"))
+    assert len(files) >= 100
+    for path in files:
+        scene = load_scene_file(path, catalogue)
+        cands = select_candidates(scene, catalogue, database)
+        names = {c.object_name for c in cands}
+        assert names == set(scene.names), (path.name, set(scene.names) - names)
+        assert all(np.isfinite(c.score) for c in cands)
