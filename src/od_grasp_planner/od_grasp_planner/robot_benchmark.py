@@ -1,9 +1,10 @@
 """Timing benchmark of the robot half of the planner: IK, collision checks, configuration planning.
 
 Run: ``python -m od_grasp_planner.robot_benchmark [--scenes DIR] [--sets 3 4] [--limit 50]``.
-Figures (wall clock, this process, one core): IK microseconds per call on poses of random joint
-samples; CollisionModel.is_valid microseconds per call on random configurations in a published
-scene; plan_configuration seconds per successful grasp (median, 90th percentile) and trials, with
+Figures (wall clock, this process, one core; IK and collision as the best of 3 runs since the
+cores are shared): IK microseconds per call on poses of random joint samples; CollisionModel.is_valid
+microseconds per call on random configurations in a published scene; plan_configuration seconds per
+successful grasp (wall median and 90th percentile, CPU median) and trials, with
 synthetic candidates per object: tip at the object centre, approach pointing away from the robot
 base, pitched 0, 30, 45 and 60 degrees down, fingers closing horizontally, opening = largest
 object extent + 2 cm (capped at the 0.14 m stroke).
@@ -49,42 +50,55 @@ def outward_grasps(
     return grasps
 
 
-def benchmark_ik(count: int = 2000, seed: int = 0) -> float:
-    """Microseconds per inverse_kinematics call on tip poses of random joint samples."""
+def _best_of(fn, repeats: int) -> float:
+    """Smallest wall-clock duration of ``repeats`` runs of fn() (robust to other load on shared cores)."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def benchmark_ik(count: int = 2000, seed: int = 0, repeats: int = 3) -> float:
+    """Microseconds per inverse_kinematics call on tip poses of random joint samples (best of repeats)."""
     poses = forward_kinematics(np.random.default_rng(seed).uniform(JOINT_LOWER, JOINT_UPPER, (count, 6)))
-    t0 = time.perf_counter()
-    for pose in poses:
-        inverse_kinematics(pose)
-    return (time.perf_counter() - t0) / count * 1e6
+    return _best_of(lambda: [inverse_kinematics(pose) for pose in poses], repeats) / count * 1e6
 
 
-def benchmark_collision(model: CollisionModel, count: int = 5000, seed: int = 0) -> tuple[float, float]:
-    """(microseconds per is_valid call, valid fraction) on random joint configurations."""
+def benchmark_collision(
+    model: CollisionModel, count: int = 5000, seed: int = 0, repeats: int = 3
+) -> tuple[float, float]:
+    """(microseconds per is_valid call (best of repeats), valid fraction) on random joint configurations."""
     qs = np.random.default_rng(seed).uniform(JOINT_LOWER, JOINT_UPPER, (count, 6))
-    t0 = time.perf_counter()
     valid = sum(model.is_valid(q) for q in qs)
-    return (time.perf_counter() - t0) / count * 1e6, valid / count
+    return _best_of(lambda: [model.is_valid(q) for q in qs], repeats) / count * 1e6, valid / count
 
 
 def benchmark_configuration(
     scenes: list[Scene], model: CollisionModel, catalogue: Catalogue, params: ConfigurationParams
 ) -> dict[str, float]:
     """Plan one grasp per object of every scene (its synthetic grasps in order) from HOME_JOINTS."""
-    times, trials, failures = [], [], 0
+    times, cpu, trials, failures, rrt = [], [], [], 0, 0
     for scene in scenes:
         model.set_scene(scene)
         for obj in scene.objects:
+            c0 = time.process_time()
             result = plan_configuration(outward_grasps(obj, catalogue), HOME_JOINTS, model, params)
             if result.success:
                 times.append(result.time_s)
+                cpu.append(time.process_time() - c0)
                 trials.append(result.trials)
+                rrt += len(result.path_to_pregrasp) > 2
             else:
                 failures += 1
     return {
         "objects": float(len(times) + failures),
         "successes": float(len(times)),
+        "via_rrtconnect": float(rrt),
         "median_s": float(np.median(times)) if times else math.nan,
         "p90_s": float(np.percentile(times, 90)) if times else math.nan,
+        "median_cpu_s": float(np.median(cpu)) if cpu else math.nan,
         "mean_trials": float(np.mean(trials)) if trials else math.nan,
     }
 
@@ -112,8 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     stats = benchmark_configuration(scenes, model, catalogue, ConfigurationParams(seed=args.seed))
     print(
         f"plan_configuration over {len(scenes)} scenes: {stats['successes']:.0f}/{stats['objects']:.0f} objects "
-        f"grasped, median {stats['median_s'] * 1000:.1f} ms, p90 {stats['p90_s'] * 1000:.1f} ms per successful "
-        f"grasp, {stats['mean_trials']:.2f} trials per success"
+        f"grasped, median {stats['median_s'] * 1000:.1f} ms (CPU {stats['median_cpu_s'] * 1000:.1f} ms), "
+        f"p90 {stats['p90_s'] * 1000:.1f} ms per successful grasp, {stats['mean_trials']:.2f} trials per success, "
+        f"{stats['via_rrtconnect']:.0f} paths needed RRTConnect"
     )
     return 0
 
