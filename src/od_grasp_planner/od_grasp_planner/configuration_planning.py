@@ -46,7 +46,7 @@ class ConfigurationParams:
         max_trials: stop after this many trials in one call (0 = try every candidate).
         max_trials_per_object: at most this many trials per object (0 = no limit).
         opening_margin_m: added to a candidate's opening while moving and approaching (match the
-            executor's pre-grasp opening).
+            executor's pre-grasp opening; clear_table opens opening_m + 0.01).
         approach_step_m: tip spacing along straight lines, metres.
         resolution_rad: collision-check spacing along joint motions, radians.
     """
@@ -56,7 +56,7 @@ class ConfigurationParams:
     seed: int = 0
     max_trials: int = 0
     max_trials_per_object: int = 0
-    opening_margin_m: float = 0.0
+    opening_margin_m: float = 0.01
     approach_step_m: float = 0.005
     resolution_rad: float = DEFAULT_RESOLUTION_RAD
 
