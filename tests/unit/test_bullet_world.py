@@ -45,6 +45,13 @@ def test_object_off_the_table_falls_to_the_floor_and_leaves_the_scene(world):
     assert world.object_poses(on_table_only=False).names == ["wangwang"]
 
 
+def test_object_on_the_floor_beside_the_table_is_not_on_the_table(world):
+    world.add_object("leshi", [0.9, 0.0, 0.103, *UPRIGHT])  # standing on the floor, 5 cm from the edge
+    world.add_object("mofang", [0.8, 0.0, 0.05, *UPRIGHT])  # on the table
+    world.settle()
+    assert world.object_poses().names == ["mofang"]
+
+
 def test_friction_parameters_on_objects_and_table(world, catalogue):
     body = world.add_object("leshi", [0.65, 0.0, 0.13, *UPRIGHT])
     for b, mu in ((body, catalogue.get("leshi").friction), (world.table_id, 1.0)):
@@ -143,7 +150,7 @@ def test_world_without_robot_refuses_joint_commands(catalogue):
         w.joint_positions()
 
 
-@pytest.mark.parametrize("n, k", [(3, 1), (3, 17), (3, 33), (4, 2), (4, 25), (4, 49)])
+@pytest.mark.parametrize("n, k", [(3, 1), (3, 22), (3, 33), (4, 2), (4, 20), (4, 49)])
 def test_published_scenes_stay_put_after_loading(world, catalogue, n, k):
     path = SCENES / str(n) / f"{k}.txt"
     if not path.is_file():

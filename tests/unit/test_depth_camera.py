@@ -92,11 +92,15 @@ def test_robot_can_be_excluded(world):
         camera = DepthCamera(SMALL)
         seen = camera.capture(world.client)
         hidden = camera.capture(world.client, exclude_body_ids=(world.robot.body_id,))
+        auto = camera.capture_world(world)
+        kept = DepthCamera(CameraParams(width=320, height=240, exclude_robot=False)).capture_world(world)
     finally:
         world.set_joint_positions(np.array([0.0, -0.52, 1.13, 0.0, 0.52, 0.0]))
     robot = world.robot.body_id
     assert (seen.point_body_ids == robot).sum() > 100
     assert (hidden.segmentation == robot).sum() > 100 and not (hidden.point_body_ids == robot).any()
+    np.testing.assert_array_equal(auto.points_world, hidden.points_world)
+    np.testing.assert_array_equal(kept.points_world, seen.points_world)
 
 
 def test_look_at_frame_is_optical():

@@ -20,6 +20,7 @@ import pybullet as p
 
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_SIZE_XY, TABLE_TOP_Z, Scene, SceneObject, is_on_table
+from od_grasp_planner.transforms import quaternion_to_matrix
 from od_grasp_sim.robot_model import RobotModel
 
 logger = logging.getLogger(__name__)
@@ -28,6 +29,7 @@ TABLE_THICKNESS_M = 0.02
 ROLLING_FRICTION = 0.001
 SPINNING_FRICTION = 0.001
 GRAVITY_M_S2 = 9.81
+ON_TABLE_MIN_Z = TABLE_TOP_Z - 0.01  # an object whose lowest point is below this is not on the table
 _COLOURS = [
     (0.8, 0.2, 0.2, 1),
     (0.2, 0.6, 0.2, 1),
@@ -208,9 +210,25 @@ class BulletWorld:
         return np.array([*pos, *orn], dtype=float)
 
     def object_poses(self, on_table_only: bool = True) -> Scene:
-        """Ground-truth Scene of the objects present (only those above the table region by default)."""
+        """Ground-truth Scene of the objects present, in insertion order.
+
+        With ``on_table_only`` (default) an object counts when ``is_on_table(pose)`` holds and its
+        lowest point is not below the table top (so an object on the floor next to the table is
+        left out, as the published scene files leave out parked objects).
+        """
         objects = [SceneObject(n, self.object_pose(n)) for n in self._objects]
-        return Scene([o for o in objects if not on_table_only or is_on_table(o.pose)])
+        if not on_table_only:
+            return Scene(objects)
+        return Scene([o for o in objects if is_on_table(o.pose) and self._lowest_z(o.name) > ON_TABLE_MIN_Z])
+
+    def _lowest_z(self, name: str) -> float:
+        """World z of the object's lowest point (exact for boxes and cylinders), metres."""
+        pose, model = self.object_pose(name), self.catalogue.get(name)
+        r = quaternion_to_matrix(pose[3:])
+        if model.shape == "cylinder":
+            az = abs(r[2, 2])
+            return float(pose[2] - model.height / 2 * az - model.radius * np.sqrt(max(0.0, 1 - az * az)))
+        return float(pose[2] - np.abs(r[2, :]) @ np.asarray(model.half_extents))
 
     def max_object_speed(self) -> tuple[float, float]:
         """Largest linear (m/s) and angular (rad/s) speed over all objects (0, 0 when there are none)."""

@@ -123,13 +123,19 @@ class DepthCamera:
         u, v = np.meshgrid(np.arange(params.width), np.arange(params.height))
         self._rays = np.stack([(u - self.intrinsics.cx) / f, (v - self.intrinsics.cy) / f], axis=-1)
 
+    def capture_world(self, world) -> CameraFrame:
+        """``capture`` of a BulletWorld, leaving out the robot's pixels when ``params.exclude_robot``."""
+        robot = getattr(world, "robot", None)
+        exclude = (robot.body_id,) if self.params.exclude_robot and robot is not None else ()
+        return self.capture(world.client, exclude)
+
     def capture(self, client: int, exclude_body_ids: tuple[int, ...] = ()) -> CameraFrame:
         """Render depth and segmentation and back-project valid pixels to world points.
 
         Args:
             client: pybullet physics client id.
-            exclude_body_ids: bodies whose pixels are dropped (e.g. the robot when
-                ``params.exclude_robot``; callers pass its id).
+            exclude_body_ids: bodies whose pixels are dropped (e.g. the robot; ``capture_world``
+                passes it when ``params.exclude_robot``).
         Returns:
             A CameraFrame (see its attributes for shapes, units and frames).
         """
