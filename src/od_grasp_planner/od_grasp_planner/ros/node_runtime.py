@@ -32,6 +32,9 @@ def run_node(make_node: Callable[[], Node], name: str, num_threads: int = 4, arg
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # the context was shut down under a spinning executor (signal during a wait)
+        if rclpy.ok():
+            raise
     finally:
         close = getattr(node, "close", None)
         if callable(close):

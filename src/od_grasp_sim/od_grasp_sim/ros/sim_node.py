@@ -189,6 +189,8 @@ class SimNode(Node):
     def _run_motion(self, goal_handle, motion, feedback):
         """Run ``motion()`` with the locks held, feedback and cancel checks; returns (result or None, error)."""
         if not self._motion_lock.acquire(blocking=False):
+            self.get_logger().warning("rejected a motion goal: another motion is executing")
+            self._publish_observations()
             return None, "busy: another motion is executing"
         last = [time.monotonic()]
 
@@ -225,6 +227,8 @@ class SimNode(Node):
         except ValueError as exc:
             result.message = f"invalid trajectory: {exc}"
             result.final_positions = self._state[0][:6].tolist()
+            self.get_logger().warning(result.message)
+            self._publish_observations()  # every goal is followed by an observation, even a refused one
             goal_handle.abort()
             return result
         total = max(float(times[-1]), 1e-6)
@@ -239,6 +243,7 @@ class SimNode(Node):
         result.duration = self.world.sim_time_s - t0
         if out is None or not out.success:
             result.message = error or out.reason
+            self.get_logger().warning(f"trajectory failed: {result.message}")
             goal_handle.canceled() if error == "cancelled" else goal_handle.abort()
             return result
         result.success, result.message = True, f"reached the goal in {out.duration_s:.2f} s"
@@ -256,7 +261,9 @@ class SimNode(Node):
         else:
             error = ""
         if error:
-            result.message, result.width = error, self.world.robot.opening_m()
+            result.message, result.width = error, float(rd.MAX_OPENING_M - self._state[0][6:].sum())
+            self.get_logger().warning(f"gripper command refused: {error}")
+            self._publish_observations()
             goal_handle.abort()
             return result
         base = self.backend.config

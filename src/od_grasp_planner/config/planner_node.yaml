@@ -1,0 +1,12 @@
+# Parameters of planner_node (od_grasp_planner): pass with  --ros-args --params-file <this file>
+planner_node:
+  ros__parameters:
+    object_source: ground_truth   # ground_truth (/od/sim/ground_truth) or perception (/od/objects)
+    max_joint_state_age_s: 2.0    # refuse to plan on an older /joint_states, s (0 = no limit)
+    max_objects_age_s: 0.0        # refuse to plan on an older objects message, s (0 = no limit)
+    order_time_limit_s: 0.1       # branch-and-bound budget, s
+    planning_time_limit_s: 1.0    # RRTConnect budget per trial, s
+    max_trials: 0                 # motion-planning trials per call (0 = every candidate)
+    seed: 0                       # OMPL seed
+    publish_markers: true         # /od/markers after each plan
+    max_marker_candidates: 300    # candidate arrows drawn at most

@@ -1,0 +1,126 @@
+"""executor_node: the /od/clear_table action over the core clear-table loop (clear_table.py).
+
+The loop reaches the robot only through RosRobotBackend (arm and gripper actions, /joint_states,
+fresh object observations), so it drives the simulator exactly as it would drive hardware. One
+goal at a time (a second goal is rejected while one runs); cancel is honoured between stages;
+max_picks stops the run after that many picks. Anything missing (a server, a topic, a dead node)
+ends the goal with a message naming it, and the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from od_grasp_planner.clear_table import ClearTableParams, clear_table
+from od_grasp_planner.configuration_planning import ConfigurationParams
+from od_grasp_planner.pipeline import METHODS, STAGES, PlannerContext, PlannerParams
+from od_grasp_planner.ros.node_runtime import run_node
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
+from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
+from od_interfaces_py.action import ClearTable
+
+OBJECT_TOPICS = {"ground_truth": "/od/sim/ground_truth", "perception": "/od/objects"}
+
+PARAMS = (
+    ParamSpec("object_source", "ground_truth", "observations: ground_truth (/od/sim/ground_truth) or perception "
+              "(/od/objects)", choices=tuple(OBJECT_TOPICS), read_only=True),
+    ParamSpec("server_wait_s", 5.0, "how long to wait for a missing server or topic before giving up, s", (0.1, 300.0)),
+    ParamSpec("observe_timeout_s", 5.0, "deadline for a fresh observation after a motion, s", (0.1, 300.0)),
+    ParamSpec("motion_margin_s", 10.0, "a motion may take 2 x its duration + this margin, s", (0.5, 600.0)),
+    ParamSpec("speed_fraction", 0.5, "fraction of the joint speed limits used by trajectories", (0.05, 1.0)),
+    ParamSpec("lift_m", 0.10, "straight lift after closing the gripper, m", (0.02, 0.3)),
+    ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
+    ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
+    ParamSpec("seed", 0, "OMPL seed", (0, 2**31 - 1)),
+)
+
+
+class ExecutorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("executor_node")
+        self.params = NodeParameters(self, PARAMS)
+        self.planner = PlannerContext.create()
+        self._guard = threading.Lock()
+        self._active = False  # a goal was accepted and has not ended
+        group = ReentrantCallbackGroup()
+        self.backend = RosRobotBackend(self, OBJECT_TOPICS[self.params.object_source], group)
+        self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
+                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
+
+    def _on_goal(self, goal: ClearTable.Goal) -> GoalResponse:
+        with self._guard:
+            if self._active:
+                self.get_logger().warning("rejecting a clear-table goal: one is already running")
+                return GoalResponse.REJECT
+            self._active = True
+        return GoalResponse.ACCEPT
+
+    def _execute(self, goal_handle) -> ClearTable.Result:
+        try:
+            return self._run(goal_handle)
+        finally:
+            with self._guard:
+                self._active = False
+
+    def _run(self, goal_handle) -> ClearTable.Result:
+        goal, result, p = goal_handle.request, ClearTable.Result(), self.params
+        picked = [0]
+
+        def stop() -> bool:
+            return goal_handle.is_cancel_requested or (goal.max_picks > 0 and picked[0] >= goal.max_picks)
+
+        def feedback(stage: str, name: str, picked_count: int, cycle: int, message: str) -> None:
+            picked[0] = picked_count
+            goal_handle.publish_feedback(ClearTable.Feedback(stage=stage, object_name=name, picked_count=picked_count,
+                                                             cycle=cycle, message=message))
+
+        if goal.method not in METHODS:
+            return self._end(goal_handle, result, f"unknown method {goal.method!r}; expected one of "
+                             f"{', '.join(METHODS)}", "abort")
+        b = self.backend
+        b.timeouts = BackendTimeouts(server_wait_s=p.server_wait_s, observe_s=p.observe_timeout_s,
+                                     motion_margin_s=p.motion_margin_s)
+        b.should_cancel = lambda: goal_handle.is_cancel_requested
+        missing = b.wait_ready()
+        if missing:
+            return self._end(goal_handle, result, "cannot start: missing " + ", ".join(missing), "abort")
+        self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
+            planning_time_limit_s=p.planning_time_limit_s, seed=p.seed))
+        loop = ClearTableParams(lift_m=p.lift_m, speed_fraction=p.speed_fraction)
+        try:
+            run = clear_table(b.observe, b, self.planner, goal.method, loop, feedback, stop)
+        except (RobotUnavailable, ValueError) as exc:
+            missing = b.missing()
+            detail = f" (missing now: {', '.join(missing)})" if missing else ""
+            return self._end(goal_handle, result, f"aborted: {exc}{detail}", "abort")
+        result.success, result.picked, result.fallen, result.aborted = run.success, run.picked, run.fallen, run.aborted
+        result.failed_grasps, result.trials = run.failed_grasps, run.trials
+        for key in STAGES:
+            setattr(result.planning_timings, key, float(run.planning_timings_s.get(key, 0.0)))
+        result.execution_time, result.wall_time = float(run.execution_time_s), float(run.wall_time_s)
+        if goal_handle.is_cancel_requested:
+            return self._end(goal_handle, result, f"cancelled after {len(run.picked)} picks", "cancel")
+        if goal.max_picks > 0 and len(run.picked) >= goal.max_picks and not run.success:
+            return self._end(goal_handle, result, f"stopped after {len(run.picked)} picks (max_picks)", "succeed")
+        if not run.success and run.message.startswith("robot fault") and b.missing():
+            run.message += f" (missing now: {', '.join(b.missing())})"
+        return self._end(goal_handle, result, run.message, "succeed" if run.success else "abort")
+
+    def _end(self, goal_handle, result: ClearTable.Result, message: str, how: str) -> ClearTable.Result:
+        result.message = message
+        {"succeed": goal_handle.succeed, "abort": goal_handle.abort, "cancel": goal_handle.canceled}[how]()
+        log = self.get_logger().info if how == "succeed" else self.get_logger().warning
+        log(f"clear_table {how}: {message}")
+        return result
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ExecutorNode, "executor_node", num_threads=6, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,122 @@
+"""planner_node: serves /od/plan_clear_table over the pure planning pipeline (pipeline.plan_table).
+
+Inputs: the latest objects (/od/sim/ground_truth when object_source = ground_truth, else
+/od/objects; latched QoS) and /joint_states. Outputs: the plan in the service response and
+latched on /od/plan, and RViz markers on /od/markers. Every failure is a response with
+success = false and a message; the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from od_grasp_planner.configuration_planning import ConfigurationParams
+from od_grasp_planner.pipeline import METHODS, PlannerContext, PlannerParams, plan_table
+from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.ros.markers import plan_markers
+from od_grasp_planner.ros.node_runtime import run_node
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
+from od_interfaces_py.msg import GraspPlan, ObjectPoseArray
+from od_interfaces_py.srv import PlanClearTable
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+OBJECT_TOPICS = {"ground_truth": "/od/sim/ground_truth", "perception": "/od/objects"}
+
+PARAMS = (
+    ParamSpec("object_source", "ground_truth", "where objects come from: ground_truth (/od/sim/ground_truth) or "
+              "perception (/od/objects)", choices=tuple(OBJECT_TOPICS), read_only=True),
+    ParamSpec("max_joint_state_age_s", 2.0, "refuse to plan when the last /joint_states is older, s (0 = no limit)",
+              (0.0, 3600.0)),
+    ParamSpec("max_objects_age_s", 0.0, "refuse to plan when the objects message is older, s (0 = no limit)",
+              (0.0, 3600.0)),
+    ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
+    ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
+    ParamSpec("max_trials", 0, "motion-planning trials per call (0 = every candidate)", (0, 100000)),
+    ParamSpec("seed", 0, "OMPL seed (trial k uses seed + k)", (0, 2**31 - 1)),
+    ParamSpec("publish_markers", True, "publish /od/markers after each plan"),
+    ParamSpec("max_marker_candidates", 300, "candidate arrows drawn at most", (0, 10000)),
+)
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner_node")
+        self.params = NodeParameters(self, PARAMS)
+        self.planner = PlannerContext.create()
+        self._lock = threading.Lock()  # the context (collision model) serves one call at a time
+        self._objects: tuple[ObjectPoseArray, float] | None = None
+        self._joints: tuple[JointState, float] | None = None
+        group = ReentrantCallbackGroup()
+        topic = OBJECT_TOPICS[self.params.object_source]
+        self.create_subscription(ObjectPoseArray, topic, self._on_objects, LATCHED, callback_group=group)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, 10, callback_group=group)
+        self.plan_pub = self.create_publisher(GraspPlan, "/od/plan", LATCHED)
+        self.marker_pub = self.create_publisher(MarkerArray, "/od/markers", LATCHED)
+        self.create_service(PlanClearTable, "/od/plan_clear_table", self._plan, callback_group=group)
+        self.get_logger().info(f"planning on objects from {topic}")
+
+    def _on_objects(self, msg: ObjectPoseArray) -> None:
+        self._objects = (msg, time.monotonic())
+
+    def _on_joints(self, msg: JointState) -> None:
+        self._joints = (msg, time.monotonic())
+
+    def _inputs(self):
+        """(scene, start joints), or raise ValueError saying what is missing, stale or invalid."""
+        p = self.params
+        if self._objects is None:
+            raise ValueError(f"no objects received yet on {OBJECT_TOPICS[p.object_source]}")
+        if self._joints is None:
+            raise ValueError("no /joint_states received yet (is the robot driver or sim_node running?)")
+        (objects, t_obj), (joints, t_joint) = self._objects, self._joints
+        now = time.monotonic()
+        if p.max_joint_state_age_s > 0 and now - t_joint > p.max_joint_state_age_s:
+            raise ValueError(f"joint state is stale: last /joint_states {now - t_joint:.1f} s ago "
+                             f"(limit {p.max_joint_state_age_s} s)")
+        if p.max_objects_age_s > 0 and now - t_obj > p.max_objects_age_s:
+            raise ValueError(f"objects are stale: last message {now - t_obj:.1f} s ago (limit {p.max_objects_age_s} s)")
+        scene = mc.msg_to_scene(objects, self.planner.catalogue)
+        if not scene.objects:
+            raise ValueError("the table is empty: no objects to plan for")
+        return scene, mc.arm_positions_from_joint_state(joints)
+
+    def _plan(self, request: PlanClearTable.Request, response: PlanClearTable.Response) -> PlanClearTable.Response:
+        stamp = self.get_clock().now().to_msg()
+        response.plan.method, response.plan.header.stamp, response.plan.header.frame_id = request.method, stamp, "world"
+        if request.method not in METHODS:
+            response.message = f"unknown method {request.method!r}; expected one of {', '.join(METHODS)}"
+            return response
+        try:
+            scene, start_q = self._inputs()
+            with self._lock:
+                p = self.params
+                self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
+                    planning_time_limit_s=p.planning_time_limit_s, seed=p.seed, max_trials=p.max_trials))
+                plan = plan_table(scene, request.method, start_q, self.planner)
+        except ValueError as exc:
+            response.message = f"cannot plan: {exc}"
+            self.get_logger().warning(response.message)
+            return response
+        response.plan = mc.plan_to_msg(plan, stamp)
+        response.success, response.message = plan.success, plan.reason
+        self.plan_pub.publish(response.plan)
+        if self.params.publish_markers:
+            self.marker_pub.publish(plan_markers(scene, self.planner.catalogue, plan.candidates, plan.candidate, stamp,
+                                                 self.params.max_marker_candidates))
+        self.get_logger().info(f"{request.method}: {plan.reason} ({plan.timings_s.get('total', 0.0):.2f} s)")
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PlannerNode, "planner_node", num_threads=4, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,206 @@
+"""RobotBackend over ROS: the clear-table loop drives a robot through its actions and topics.
+
+Arm: /arm/execute_trajectory (ExecuteTrajectory); gripper: /gripper/command (GripperCommand);
+joint state: the latest /joint_states; observation: the first objects message stamped after the
+last motion command was sent (so every observation is fresh, as it would be on hardware). Every
+wait has a deadline: a missing or dead server becomes a failed StepResult / GripperResult naming
+it, or a RobotUnavailable exception where the protocol has no result (joint state, observe).
+Must be used from a thread other than the executor threads that spin ``node``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+
+from od_grasp_planner.clear_table import GripperResult, StepResult
+from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.scene_files import Scene
+from od_interfaces_py.action import ExecuteTrajectory, GripperCommand
+from od_interfaces_py.msg import ObjectPoseArray
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ARM_ACTION = "/arm/execute_trajectory"
+GRIPPER_ACTION = "/gripper/command"
+JOINT_STATES = "/joint_states"
+
+
+class RobotUnavailable(RuntimeError):
+    """A server, topic or node the robot needs is missing or stopped answering (message names it)."""
+
+
+@dataclass(frozen=True)
+class BackendTimeouts:
+    """Deadlines, seconds. A motion may take ``motion_factor`` x its nominal duration + ``motion_margin_s``."""
+
+    server_wait_s: float = 5.0
+    goal_accept_s: float = 5.0
+    motion_factor: float = 2.0
+    motion_margin_s: float = 10.0
+    gripper_s: float = 15.0
+    observe_s: float = 5.0
+    joint_state_max_age_s: float = 2.0
+
+
+def drop_repeated_points(times: np.ndarray, positions: np.ndarray, tol_rad: float = 1e-9):
+    """Remove points that repeat the previous one at the same time (a zero-length segment); a
+    JointTrajectory needs strictly increasing times. Different positions at one time are kept
+    (the server rejects them: that would be an infinite speed)."""
+    times, positions = np.asarray(times, dtype=float), np.asarray(positions, dtype=float)
+    if len(times) < 2:
+        return times, positions
+    repeat = (np.diff(times) <= 0) & (np.abs(np.diff(positions, axis=0)).max(axis=1) <= tol_rad)
+    keep = np.concatenate([[True], ~repeat])
+    return times[keep], positions[keep]
+
+
+class RosRobotBackend:
+    """RobotBackend (od_grasp_planner.clear_table) with ROS action clients and subscriptions."""
+
+    def __init__(self, node: Node, objects_topic: str, callback_group=None,
+                 timeouts: BackendTimeouts = BackendTimeouts(), should_cancel: Callable[[], bool] | None = None):
+        self.node, self.objects_topic, self.timeouts = node, objects_topic, timeouts
+        self.should_cancel = should_cancel
+        self.arm = ActionClient(node, ExecuteTrajectory, ARM_ACTION, callback_group=callback_group)
+        self.gripper = ActionClient(node, GripperCommand, GRIPPER_ACTION, callback_group=callback_group)
+        self._cond = threading.Condition()
+        self._joints: tuple[JointState, float] | None = None
+        self._objects: ObjectPoseArray | None = None
+        self._fresh_after_ns = 0  # observations must be stamped at or after this (ROS time, ns)
+        self._joints_after_ns = 0  # joint states must be stamped at or after this (end of the last motion)
+        node.create_subscription(JointState, JOINT_STATES, self._on_joints, 10, callback_group=callback_group)
+        node.create_subscription(ObjectPoseArray, objects_topic, self._on_objects, LATCHED,
+                                 callback_group=callback_group)
+
+    # --- subscriptions --------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        with self._cond:
+            self._joints = (msg, time.monotonic())
+            self._cond.notify_all()
+
+    def _on_objects(self, msg: ObjectPoseArray) -> None:
+        with self._cond:
+            self._objects = msg
+            self._cond.notify_all()
+
+    def missing(self) -> list[str]:
+        """What the robot needs that is not on the graph now (servers and publishers)."""
+        out = [f"action server {n}" for n, c in ((ARM_ACTION, self.arm), (GRIPPER_ACTION, self.gripper))
+               if not c.server_is_ready()]
+        out += [f"publisher of {t}" for t in (JOINT_STATES, self.objects_topic) if self.node.count_publishers(t) == 0]
+        return out
+
+    def wait_ready(self, timeout_s: float | None = None) -> list[str]:
+        """Wait until nothing is missing (or the deadline); returns what is still missing."""
+        deadline = time.monotonic() + (self.timeouts.server_wait_s if timeout_s is None else timeout_s)
+        while (missing := self.missing()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return missing
+
+    # --- RobotBackend ---------------------------------------------------------------------------
+    def joint_positions(self) -> np.ndarray:
+        """Arm joints from the first /joint_states stamped after the last motion ended (fresh)."""
+        deadline = time.monotonic() + self.timeouts.joint_state_max_age_s
+        with self._cond:
+            while True:
+                if self._joints is not None:
+                    msg, received = self._joints
+                    fresh = Time.from_msg(msg.header.stamp).nanoseconds >= self._joints_after_ns
+                    if fresh and time.monotonic() - received <= self.timeouts.joint_state_max_age_s:
+                        return mc.arm_positions_from_joint_state(msg)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    if self._joints is None:
+                        raise RobotUnavailable(f"no {JOINT_STATES} received (is the robot driver or sim_node running?)")
+                    age = time.monotonic() - self._joints[1]
+                    raise RobotUnavailable(f"{JOINT_STATES} stopped: last message {age:.1f} s ago (did sim_node die?)")
+                self._cond.wait(min(remaining, 0.05))
+
+    def observe(self) -> Scene:
+        """The first objects message stamped after the last motion command, within observe_s."""
+        deadline = time.monotonic() + self.timeouts.observe_s
+        with self._cond:
+            while True:
+                msg = self._objects
+                if msg is not None and Time.from_msg(msg.header.stamp).nanoseconds >= self._fresh_after_ns:
+                    return mc.msg_to_scene(msg)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    if msg is None:
+                        last = "none received"
+                    else:
+                        lag_s = (self._fresh_after_ns - Time.from_msg(msg.header.stamp).nanoseconds) / 1e9
+                        last = f"the last one is {lag_s:.2f} s older"
+                    raise RobotUnavailable(f"no fresh objects on {self.objects_topic} within "
+                                           f"{self.timeouts.observe_s:.0f} s after the last motion ({last}; "
+                                           f"is its publisher running?)")
+                self._cond.wait(min(remaining, 0.1))
+
+    def execute_trajectory(self, times: np.ndarray, positions: np.ndarray) -> StepResult:
+        times, positions = drop_repeated_points(times, positions)
+        goal = ExecuteTrajectory.Goal(trajectory=mc.trajectory_to_msg(times, positions))
+        deadline = float(times[-1]) * self.timeouts.motion_factor + self.timeouts.motion_margin_s
+        result, error = self._run_goal(self.arm, ARM_ACTION, goal, deadline)
+        if result is None:
+            return StepResult(False, error)
+        return StepResult(bool(result.success), "" if result.success else result.message, float(result.duration))
+
+    def open_gripper(self, width_m: float) -> GripperResult:
+        return self._gripper(GripperCommand.Goal(command=GripperCommand.Goal.OPEN, width=float(width_m)))
+
+    def close_gripper(self, max_effort_n: float = 0.0) -> GripperResult:
+        return self._gripper(GripperCommand.Goal(command=GripperCommand.Goal.CLOSE, max_effort=float(max_effort_n)))
+
+    def _gripper(self, goal: GripperCommand.Goal) -> GripperResult:
+        result, error = self._run_goal(self.gripper, GRIPPER_ACTION, goal, self.timeouts.gripper_s)
+        if result is None:
+            return GripperResult(False, error)
+        return GripperResult(bool(result.success), "" if result.success else result.message, float(result.width),
+                             bool(result.stalled))
+
+    # --- goals ----------------------------------------------------------------------------------
+    def _wait(self, future, deadline: float, client: ActionClient, name: str) -> str:
+        """'' when the future completed; else why not (deadline, server gone, cancel requested)."""
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        last_check = time.monotonic()
+        while not done.wait(0.02):
+            now = time.monotonic()
+            if now > deadline:
+                return f"{name} did not answer within its deadline"
+            if now - last_check > 0.5:
+                last_check = now
+                if not client.server_is_ready():
+                    return f"action server {name} disappeared (its node died?)"
+            if self.should_cancel is not None and self.should_cancel():
+                return "cancelled"
+        return ""
+
+    def _run_goal(self, client: ActionClient, name: str, goal, duration_s: float):
+        """Send a goal and wait for its result; returns (result, '') or (None, reason)."""
+        if not client.wait_for_server(timeout_sec=self.timeouts.server_wait_s):
+            return None, f"action server {name} is not available (waited {self.timeouts.server_wait_s:.0f} s)"
+        self._fresh_after_ns = self.node.get_clock().now().nanoseconds
+        sent = client.send_goal_async(goal)
+        error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
+        if error:
+            return None, f"{name}: goal not accepted: {error}"
+        handle = sent.result()
+        if not handle.accepted:
+            return None, f"{name} rejected the goal"
+        result_future = handle.get_result_async()
+        error = self._wait(result_future, time.monotonic() + duration_s, client, name)
+        if error:
+            handle.cancel_goal_async()
+            return None, f"{name}: {error}"
+        self._joints_after_ns = self.node.get_clock().now().nanoseconds
+        return result_future.result().result, ""
