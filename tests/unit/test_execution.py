@@ -3,6 +3,8 @@ and the fallen-object rule."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -93,7 +95,7 @@ def test_grasp_lifts_a_standing_cylinder(world, catalogue, name):
     lift = backend.execute_trajectory(*_line(world, (0.6, 0, zc), (0.6, 0, zc + 0.06), backend.joint_positions()))
     assert lift.success, lift.reason
     world.step(120)  # hold for half a second: a slipping grasp would show
-    check = check_lift(z_before, world.object_pose(name)[2], 0.06, backend.held_object() == name)
+    check = backend.verify_grasp(name, z_before, 0.06)
     assert check.success, check.reason
     assert check.rise_m == pytest.approx(0.06, abs=0.005)
     backend.discard_object(name)
@@ -108,8 +110,9 @@ def test_lifting_an_open_hand_leaves_the_object(world):
     world.settle()
     z_before = world.object_pose("binggan")[2]
     assert backend.execute_trajectory(*_line(world, (0.6, 0, 0.1025), (0.6, 0, 0.1625), q_grasp)).success
-    check = check_lift(z_before, world.object_pose("binggan")[2], 0.06, backend.held_object() == "binggan")
+    check = backend.verify_grasp("binggan", z_before, 0.06)
     assert not check.success and check.reason.startswith("not_in_hand")
+    assert backend.verify_grasp("leshi", z_before, 0.06).reason.startswith("missing")
 
 
 def test_closing_on_nothing_closes_fully(world):
@@ -132,6 +135,15 @@ def test_trajectory_reaches_its_goal_within_the_time(world):
     np.testing.assert_allclose(result.final_joints, goal, atol=0.01)
     assert result.duration_s == pytest.approx(1.0, abs=0.3)
     assert result.max_tracking_error_rad < 0.05
+
+
+def test_time_scale_paces_the_simulation(world):
+    backend = BulletBackend(world, time_scale=0.5)  # half real time: 0.4 s simulated >= 0.2 s wall
+    start = time.perf_counter()
+    assert backend.execute_trajectory(np.array([0.4]), (rd.HOME_JOINTS + 0.05)[None]).success
+    assert time.perf_counter() - start >= 0.2
+    with pytest.raises(ValueError, match="time_scale"):
+        BulletBackend(world, time_scale=-1.0)
 
 
 def test_trajectory_rejections_carry_reasons(world):

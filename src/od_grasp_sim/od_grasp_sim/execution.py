@@ -309,6 +309,14 @@ class BulletBackend:
         touching = self._objects_in_both_fingers()
         return touching[0] if touching else None
 
+    def verify_grasp(self, name: str, z_before: float, lift_m: float, min_fraction: float = 0.7) -> GraspCheck:
+        """Physics verdict after a lift of ``lift_m`` metres: ``check_lift`` on object ``name``
+        (world z before the lift ``z_before``, metres) and its contact with both fingers."""
+        if name not in self.world.object_names:
+            return GraspCheck(False, f"missing: object {name!r} is not in the world", 0.0)
+        touching = name in self._objects_in_both_fingers()
+        return check_lift(z_before, float(self.world.object_pose(name)[2]), lift_m, touching, min_fraction)
+
     def object_poses(self) -> Scene:
         """Ground-truth objects on the table (world frame)."""
         return self.world.object_poses()
