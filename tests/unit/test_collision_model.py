@@ -57,6 +57,9 @@ def test_object_between_the_fingers_only_collides_when_they_are_too_close(model,
     assert model.is_valid(q, opening_m=0.05, ignore=("binggan",))
     pairs = model.check(q, opening_m=0.05).pairs
     assert ("finger_left", "binggan") in pairs and ("finger_right", "binggan") in pairs
+    # the opening survives a scene change (finger boxes rebuilt, not left fully open)
+    model.set_scene(Scene([SceneObject("binggan", np.concatenate([centre, [0, 0, 0, 1]]))]))
+    assert not model.is_valid(q, opening_m=0.05)
     # padding turns near misses into reported pairs
     assert not model.check(q, opening_m=0.09).collides
     assert model.check(q, opening_m=0.09, padding_m=0.02).collides

@@ -194,6 +194,7 @@ class CollisionModel:
         self._env_managers: dict[frozenset[str], fcl.DynamicAABBTreeCollisionManager] = {}
         self._link_index = np.array([b.link for b in bodies])
         self._link_from_body = np.stack([b.link_from_body for b in bodies])
+        self._opening_m = MAX_OPENING_M  # the bodies' finger boxes were built fully open
         # base_link never moves: place it once, update the others on every check.
         self._moving = [(k, b.obj) for k, b in enumerate(bodies) if b.link != 0]
         base = bodies[0]
