@@ -26,7 +26,8 @@ from typing import Protocol
 import numpy as np
 
 from od_grasp_planner.configuration_planning import plan_retreat, plan_to_joints
-from od_grasp_planner.motion_planning import time_parameterise
+from od_grasp_planner.kinematics import forward_kinematics
+from od_grasp_planner.motion_planning import plan_cartesian_line, time_parameterise
 from od_grasp_planner.pipeline import STAGES, PlannerContext, TablePlan, plan_table
 from od_grasp_planner.robot_description import DROP_JOINTS, HOME_JOINTS, MAX_OPENING_M
 from od_grasp_planner.scene_files import Scene
@@ -86,6 +87,7 @@ class ClearTableParams:
         min_rise_fraction: the object counts as in hand when it rose by this fraction of lift_m.
         opening_margin_m: extra opening beyond the planned one before the approach.
         speed_fraction: fraction of the joint speed limits used by trajectories.
+        carry_speed_fraction: the same while carrying an object (gentler, so it stays in the hand).
         max_cycles: safety bound on observe-plan-execute cycles (0 = 3 x objects + 3).
         max_failures_per_object: failed grasps on one object before its grasp is excluded for good.
     """
@@ -94,6 +96,7 @@ class ClearTableParams:
     min_rise_fraction: float = 0.5
     opening_margin_m: float = 0.01
     speed_fraction: float = 0.5
+    carry_speed_fraction: float = 0.2
     max_cycles: int = 0
     max_failures_per_object: int = 2
 
@@ -149,24 +152,28 @@ class _Run:
         if self.feedback is not None:
             self.feedback(stage, name, len(self.result.picked), self.cycle, message)
 
-    def move(self, path: np.ndarray | None, what: str) -> StepResult:
+    def move(self, path: np.ndarray | None, what: str, speed_fraction: float | None = None) -> StepResult:
         if path is None or len(path) == 0:
             return StepResult(True)
         path = np.vstack([self.backend.joint_positions(), path])
-        times, positions = time_parameterise(path, speed_fraction=self.params.speed_fraction)
+        times, positions = time_parameterise(path, speed_fraction=speed_fraction or self.params.speed_fraction)
         step = self.backend.execute_trajectory(times, positions)
         self.result.execution_time_s += step.duration_s
         return step if step.success else StepResult(False, f"{what}: {step.reason}", step.duration_s)
 
-    def go_to(self, goal: np.ndarray, what: str, attached: str | None = None) -> StepResult:
+    def go_to(self, goal: np.ndarray, what: str, speed_fraction: float | None = None) -> StepResult:
         start = self.backend.joint_positions()
         motion = plan_to_joints(start, goal, self.context.collision_model, self.context.params.configuration)
         if not motion.success:
             return StepResult(False, f"{what}: no path ({motion.reason})")
-        return self.move(motion.path, what)
+        return self.move(motion.path, what, speed_fraction)
 
     def pick(self, scene: Scene, plan: TablePlan) -> tuple[bool, str]:
-        """Execute the planned grasp; returns (object in hand and released, fault message)."""
+        """Execute the planned grasp up to the release.
+
+        Returns (object delivered to the drop pose, why not). A failed motion is not fatal here:
+        the caller goes home and re-observes.
+        """
         c = plan.candidate
         name = c.object_name
         self.say("pregrasp", name, plan.reason)
@@ -191,21 +198,41 @@ class _Run:
         start_z = scene.get(name).pose[2]
         now = {o.name: o.pose for o in after.objects}
         rose = name not in now or now[name][2] - start_z >= self.params.min_rise_fraction * self.params.lift_m
-        in_hand = closed.stalled and rose
-        if in_hand:
-            self.say("carry", name)
-            self.context.collision_model.set_scene(after.without(name))
-            step = self.go_to(DROP_JOINTS, "carry")
-            if not step.success:
-                return False, step.reason
+        if not (closed.stalled and rose):
+            return False, "the object did not rise with the hand" if closed.stalled else "the fingers closed on nothing"
+        self.say("carry", name)
+        self.context.collision_model.set_scene(after.without(name))
+        step = self.go_to(DROP_JOINTS, "carry", speed_fraction=self.params.carry_speed_fraction)
+        if not step.success:
+            return False, step.reason
         self.say("release", name)
         self.backend.open_gripper(MAX_OPENING_M)
+        # Picked means delivered: an object that slipped out while carrying is back on the table.
+        if name in self.observe().names:
+            return False, "the object slipped out of the hand while carrying"
+        return True, ""
+
+    def go_home(self, name: str) -> str:
+        """Open the hand and return home from wherever the arm is; '' or the fault."""
         self.say("home", name)
-        self.context.collision_model.set_scene(self.observe())
+        self.backend.open_gripper(MAX_OPENING_M)
+        scene = self.observe()
+        self.context.collision_model.set_scene(scene)
         step = self.go_to(HOME_JOINTS, "home")
-        if not step.success:
-            return in_hand, step.reason
-        return in_hand, ""
+        if step.success:
+            return ""
+        # Stuck against something (fingers at the table or an object after a failed grasp): lift
+        # the tip straight up, ignoring only what the hand touches now, then plan home again.
+        model = self.context.collision_model
+        q = self.backend.joint_positions()
+        touching = tuple({b for _, b in model.check(q).pairs} | {name})
+        start = forward_kinematics(q)
+        end = start.copy()
+        end[2, 3] += self.params.lift_m
+        lift = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
+        if lift.fraction > 0.5 and self.move(lift.path, "home").success and self.go_to(HOME_JOINTS, "home").success:
+            return ""
+        return step.reason
 
     def run(self) -> ClearTableResult:
         r = self.result
@@ -234,16 +261,18 @@ class _Run:
                 r.aborted, r.message = scene.names, f"nothing reachable: {plan.reason}"
                 break
             name = plan.candidate.object_name
-            in_hand, fault = self.pick(scene, plan)
-            after = self.observe()
-            r.fallen += [n for n in fallen_objects(scene, after, exclude=name) if n not in r.fallen]
-            if in_hand:
+            delivered, why = self.pick(scene, plan)
+            if delivered:
                 r.picked.append(name)
             else:
                 r.failed_grasps += 1
                 self.excluded.add((name, plan.candidate.grasp_id))
+                self.say("verify", name, f"grasp failed: {why}")
+            fault = self.go_home(name)
+            after = self.observe()
+            r.fallen += [n for n in fallen_objects(scene, after, exclude=name) if n not in r.fallen]
             if fault:
-                r.aborted, r.message = after.names, f"robot fault: {fault}"
+                r.aborted, r.message = after.names, f"robot fault: cannot return home: {fault}"
                 break
             # Fallen objects leave the run: the rule counts them once, and the loop keeps clearing.
             scene = after
