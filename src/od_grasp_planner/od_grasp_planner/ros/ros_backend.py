@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -24,6 +23,7 @@ from sensor_msgs.msg import JointState
 
 from od_grasp_planner.clear_table import GripperResult, StepResult
 from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.ros.action_client import SafeActionClient as ActionClient
 from od_grasp_planner.scene_files import Scene
 from od_interfaces_py.action import ExecuteTrajectory, GripperCommand
 from od_interfaces_py.msg import ObjectPoseArray

@@ -1,0 +1,271 @@
+"""od-bringup: start the node graph (sim, planner, executor, optionally perception) and watch it.
+
+Each node runs as ``python -m <module> --ros-args --params-file <its config/*.yaml> -p ...`` in its
+own process group (NodeProcess), with discovery on loopback and one ROS_DOMAIN_ID. Readiness is
+waited for on the ROS graph (services, action servers, publishers) with a deadline; a node that
+dies is reported with its exit code and the tail of its log. Stopping escalates SIGINT -> SIGTERM
+-> SIGKILL per node and removes Fast DDS shared-memory files no live process holds.
+
+Usable as a context manager (demo, tests)::
+
+    with Bringup(load_system_config(), domain_id=42) as graph:
+        ...  # graph.dead() lists nodes that stopped
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from od_grasp_planner.resources import package_data_path
+from od_grasp_planner.ros.process_supervision import NodeProcess, remove_stale_shm_files, ros_environment
+
+DEFAULT_CONFIG = ("od_grasp_planner", "config", "system.yaml")
+
+
+class BringupError(RuntimeError):
+    """The graph did not come up (message says which node and why, with its log tail)."""
+
+
+@dataclass
+class NodeSpec:
+    """One node of the graph: how to start it and what shows on the graph when it is ready."""
+
+    name: str
+    module: str
+    params_file: Path | None = None
+    parameters: dict[str, object] = field(default_factory=dict)
+    services: tuple[str, ...] = ()
+    actions: tuple[str, ...] = ()
+    topics: tuple[str, ...] = ()
+    enabled: bool = True
+
+    def command(self) -> list[str]:
+        cmd = [sys.executable, "-m", self.module, "--ros-args"]
+        if self.params_file is not None:
+            cmd += ["--params-file", str(self.params_file)]
+        for key, value in self.parameters.items():
+            text = ("true" if value else "false") if isinstance(value, bool) else str(value)
+            cmd += ["-p", f"{key}:={text}"]
+        return cmd
+
+
+@dataclass
+class SystemConfig:
+    nodes: list[NodeSpec]
+    startup_timeout_s: float = 60.0
+
+
+def _resolve_params_file(ref: str | None, config_dir: Path) -> Path | None:
+    """'<package>:<path>' (package data), an absolute path, or a path relative to the system file."""
+    if not ref:
+        return None
+    if ":" in ref and not ref.startswith("/"):
+        package, rel = ref.split(":", 1)
+        try:
+            return package_data_path(package, *Path(rel).parts)
+        except FileNotFoundError:
+            return None
+    path = Path(ref) if Path(ref).is_absolute() else config_dir / ref
+    return path if path.exists() else None
+
+
+def load_system_config(path: str | Path | None = None, overrides: dict[str, dict[str, object]] | None = None,
+                       enable: tuple[str, ...] = ()) -> SystemConfig:
+    """Read system.yaml (default: od_grasp_planner/config/system.yaml).
+
+    ``overrides`` maps node name -> {parameter: value} (applied after the file's); ``enable`` turns
+    on nodes the file leaves disabled (e.g. perception_node).
+
+    Raises:
+        ValueError: a malformed file, an unknown node in ``overrides``/``enable``, or a missing
+            params file for an enabled node that names one.
+    """
+    path = Path(path) if path is not None else package_data_path(*DEFAULT_CONFIG)
+    doc = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(doc, dict) or not isinstance(doc.get("nodes"), dict):
+        raise ValueError(f"{path}: expected a mapping with a 'nodes' mapping")
+    nodes = []
+    for name, entry in doc["nodes"].items():
+        if not isinstance(entry, dict) or "module" not in entry:
+            raise ValueError(f"{path}: node {name!r} needs at least a 'module'")
+        params_file = _resolve_params_file(entry.get("params_file"), path.parent)
+        spec = NodeSpec(
+            name=name, module=str(entry["module"]), params_file=params_file,
+            parameters=dict(entry.get("parameters") or {}),
+            services=tuple(entry.get("services") or ()), actions=tuple(entry.get("actions") or ()),
+            topics=tuple(entry.get("topics") or ()), enabled=bool(entry.get("enabled", True)) or name in enable,
+        )
+        if spec.enabled and entry.get("params_file") and params_file is None:
+            raise ValueError(f"{path}: params file {entry['params_file']!r} of node {name!r} not found")
+        nodes.append(spec)
+    known = {n.name for n in nodes}
+    unknown = (set(overrides or {}) | set(enable)) - known
+    if unknown:
+        raise ValueError(f"unknown node(s) {sorted(unknown)}; the system has {sorted(known)}")
+    for node in nodes:
+        node.parameters.update((overrides or {}).get(node.name, {}))
+    return SystemConfig(nodes, float(doc.get("startup_timeout_s", 60.0)))
+
+
+class Bringup:
+    """Start, watch and stop the graph's node processes."""
+
+    def __init__(self, config: SystemConfig, domain_id: int | None = None, log_dir: str | Path | None = None):
+        self.config = config
+        self.domain_id = int(domain_id if domain_id is not None else os.environ.get("ROS_DOMAIN_ID", "0"))
+        self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="od-bringup-"))
+        self.processes: dict[str, NodeProcess] = {}
+        self._context = None
+        self._probe = None
+
+    # --- lifecycle ------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start every enabled node and wait until all are ready (BringupError otherwise)."""
+        remove_stale_shm_files()
+        env = ros_environment(self.domain_id)
+        for spec in self.config.nodes:
+            if spec.enabled:
+                proc = NodeProcess(spec.name, spec.command(), env, self.log_dir / f"{spec.name}.log")
+                proc.start()
+                self.processes[spec.name] = proc
+        try:
+            self._wait_ready()
+        except BaseException:
+            self.stop()
+            raise
+
+    def _wait_ready(self) -> None:
+        from od_grasp_planner.ros.graph_readiness import wait_for_graph
+
+        probe = self.probe_node()
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        for spec in self.config.nodes:
+            if not spec.enabled:
+                continue
+            proc = self.processes[spec.name]
+            missing = wait_for_graph(probe, spec.services, spec.actions, spec.topics,
+                                     timeout_s=max(0.0, deadline - time.monotonic()), alive=proc.is_running)
+            if not proc.is_running():
+                raise BringupError(self.death_report(spec.name))
+            if missing:
+                raise BringupError(f"{spec.name} not ready after {self.config.startup_timeout_s:.0f} s: missing "
+                                   f"{', '.join(missing)}; log {proc.log_path}:\n{proc.log_tail(20)}")
+
+    def probe_node(self):
+        """A node in its own rclpy context (graph queries only), created on first use."""
+        if self._probe is None:
+            import rclpy
+
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            self._context = rclpy.Context()
+            rclpy.init(context=self._context, domain_id=self.domain_id)
+            self._probe = rclpy.create_node(f"od_bringup_probe_{os.getpid()}", context=self._context)
+        return self._probe
+
+    def stop(self) -> dict[str, int | None]:
+        """Stop all nodes (reverse start order); returns their exit codes."""
+        codes = {name: proc.stop() for name, proc in reversed(list(self.processes.items()))}
+        if self._probe is not None:
+            self._probe.destroy_node()
+            self._context.try_shutdown()
+            self._probe = self._context = None
+        remove_stale_shm_files()
+        return codes
+
+    def dead(self) -> list[str]:
+        """Names of started nodes that are no longer running."""
+        return [name for name, proc in self.processes.items() if not proc.is_running()]
+
+    def death_report(self, name: str, lines: int = 20) -> str:
+        proc = self.processes[name]
+        return f"{name} exited with code {proc.returncode()}; last lines of {proc.log_path}:\n{proc.log_tail(lines)}"
+
+    def restart(self, name: str) -> None:
+        """Start a stopped node again and wait for it to be ready."""
+        spec = next(s for s in self.config.nodes if s.name == name)
+        self.processes[name].stop()
+        proc = NodeProcess(name, spec.command(), ros_environment(self.domain_id), self.log_dir / f"{name}.log")
+        proc.start()
+        self.processes[name] = proc
+        self._wait_ready()
+
+    def __enter__(self) -> Bringup:
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def parse_overrides(items: list[str]) -> dict[str, dict[str, object]]:
+    """['sim_node.time_scale=20', ...] -> {'sim_node': {'time_scale': 20.0}} (YAML-typed values)."""
+    out: dict[str, dict[str, object]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not sep or not dot or not node or not param:
+            raise ValueError(f"--set expects node.parameter=value, got {item!r}")
+        out.setdefault(node, {})[param] = yaml.safe_load(value)
+    return out
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", help="system file (default: od_grasp_planner/config/system.yaml)")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: environment or 0)")
+    parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                        help="override a node parameter, e.g. --set sim_node.time_scale=20")
+    parser.add_argument("--perception", action="store_true", help="also start perception_node")
+    parser.add_argument("--log-dir", help="directory for the node logs (default: a new temporary one)")
+
+
+def config_from_args(args: argparse.Namespace) -> SystemConfig:
+    return load_system_config(args.config, parse_overrides(args.set), ("perception_node",) if args.perception else ())
+
+
+def raise_keyboard_interrupt(signum, frame) -> None:
+    """SIGTERM handler: stop like Ctrl-C (the finally blocks shut the graph down)."""
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="od-bringup", description=__doc__.split("\n")[0])
+    add_common_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args)
+    except (ValueError, OSError) as exc:
+        print(f"od-bringup: {exc}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, raise_keyboard_interrupt)
+    graph = Bringup(config, args.domain_id, args.log_dir)
+    try:
+        graph.start()
+        names = ", ".join(graph.processes)
+        print(f"od-bringup: ready ({names}) on ROS_DOMAIN_ID {graph.domain_id}; logs in {graph.log_dir}. "
+              "Ctrl-C stops.", flush=True)
+        while not graph.dead():
+            time.sleep(0.2)
+        for name in graph.dead():
+            print(f"od-bringup: {graph.death_report(name)}", file=sys.stderr, flush=True)
+        return 1
+    except BringupError as exc:
+        print(f"od-bringup: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("od-bringup: stopping", flush=True)
+        return 0
+    finally:
+        graph.stop()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
