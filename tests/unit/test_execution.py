@@ -185,6 +185,15 @@ def test_blocked_motion_fails_with_contacts(world):
     assert "table" in result.contacts
 
 
+def test_arm_blocked_by_the_floor_names_it(world):
+    backend = BulletBackend(world)
+    q = backend.joint_positions()
+    # Shoulder forward and elbow down: link 4 would sink below the floor (z = 0).
+    goal = np.array([-0.379, 1.272, 0.716, 2.453, 1.901, -0.26])
+    result = backend.execute_trajectory([0.0, 2.0], [q, goal])
+    assert not result.success and "floor" in result.contacts
+
+
 def _scene(**poses) -> Scene:
     return Scene([SceneObject(n, np.array([*xyz, *UPRIGHT], dtype=float)) for n, xyz in poses.items()])
 

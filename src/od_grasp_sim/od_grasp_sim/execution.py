@@ -47,7 +47,7 @@ class ExecutionResult:
         final_joints: (6,) joint angles at the end, radians.
         max_tracking_error_rad: largest |q - q_desired| seen while following.
         duration_s: simulated time spent, seconds.
-        contacts: names of objects (and "table") touched by any robot link during the motion.
+        contacts: names of objects (and "table", "floor") touched by any robot link during the motion.
     """
 
     success: bool
@@ -241,6 +241,7 @@ class BulletBackend:
     def _robot_contacts(self) -> set[str]:
         names = {body: name for name, body in ((n, self.world.object_body(n)) for n in self.world.object_names)}
         names[self.world.table_id] = "table"
+        names[self.world.floor_id] = "floor"
         found = set()
         for c in p.getContactPoints(bodyA=self.robot.body_id, physicsClientId=self.world.client):
             if c[2] in names:
