@@ -41,5 +41,6 @@ perception_node:
     unknown_cluster_eps_m: 0.01   # DBSCAN radius over the unexplained points
     unknown_min_points: 40        # smaller unexplained clusters are ignored
     unknown_extend_to_table: true # an unknown box reaches down to the table plane
-    # Camera centre (world frame) for normal orientation and the free-space test.
-    camera_position_m: [0.35, 0.0, 0.80]
+    # Camera centre (world frame) for normal orientation and the free-space test, used when the
+    # caller passes none (default: the simulator's camera, od_grasp_sim CameraParams.eye).
+    camera_position_m: [0.25, 0.0, 0.85]

@@ -57,7 +57,7 @@ class PerceptionParams:
     unknown_cluster_eps_m: float = 0.01
     unknown_min_points: int = 40
     unknown_extend_to_table: bool = True
-    camera_position_m: tuple[float, float, float] = (0.35, 0.0, 0.80)
+    camera_position_m: tuple[float, float, float] = (0.25, 0.0, 0.85)
 
     def __post_init__(self) -> None:
         problems = validate_params(self)

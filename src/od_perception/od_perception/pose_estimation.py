@@ -40,22 +40,12 @@ from od_perception.cloud_preprocessing import (
 from od_perception.object_models import model_clouds
 from od_perception.object_selection import HypothesisScorer, Selected, select_objects
 from od_perception.perception_params import PerceptionParams
-from od_perception.pose_hypotheses import (
-    Hypothesis,
-    cylinder_side_guesses,
-    face_rectangle,
-    fit_segment,
-    lowest_height,
-    planar_guesses,
-)
+from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 
 __all__ = ["PerceivedObject", "PerceptionParams", "PerceptionResult", "UnknownCluster", "estimate_objects"]
 
-_PLANE_RMS_M = 0.0015
-_CIRCLE_RMS_M = 0.002
-_MAX_SINK_M = 0.01  # a guess whose lowest point is deeper below the table top is dropped
 
 
 @dataclass(frozen=True)
@@ -95,30 +85,6 @@ class PerceptionResult:
             [SceneObject(o.name, np.array(o.pose)) for o in self.objects],
             [(np.array(u.centre), np.array(u.half_extents)) for u in self.unknown],
         )
-
-
-def _hypotheses(points: np.ndarray, normals: np.ndarray, segments: np.ndarray, catalogue: Catalogue,
-                table: TablePlane, params: PerceptionParams) -> list[Hypothesis]:
-    """Initial guesses from every segment, without those that sink into the table."""
-    out: list[Hypothesis] = []
-    for s in range(int(segments.max()) + 1 if len(segments) else 0):
-        mask = segments == s
-        if mask.sum() < params.segment_min_points:
-            break  # segments are ordered by size
-        pts, nrm = points[mask], normals[mask]
-        fit = fit_segment(pts, nrm)
-        planar = fit.plane_rms_m <= _PLANE_RMS_M
-        curved = fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M and not planar
-        rect = face_rectangle(pts, fit) if planar else None
-        for model in catalogue:
-            poses: list[np.ndarray] = []
-            if rect is not None:
-                poses = planar_guesses(model, rect, params.length_slack_m)
-            elif curved and model.shape == "cylinder":
-                poses = cylinder_side_guesses(model, fit, params.radius_tolerance_m, params.length_slack_m)
-            out += [Hypothesis(model.name, p, s) for p in poses
-                    if lowest_height(model, p, table.normal, table.offset) > -_MAX_SINK_M]
-    return out
 
 
 def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
@@ -198,7 +164,8 @@ def estimate_objects(
     normals, variation = estimate_normals(objects, camera, params.normal_neighbours)
     segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
                                params.segment_max_variation)
-    hypotheses = _hypotheses(objects, normals, segments, catalogue, table, params)
+    hypotheses = generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
+                                     np.random.default_rng(seed))
     above = cropped[table.height(cropped) > -params.table_search_height_m]
     scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad), table,
                               model_clouds(catalogue, params.model_spacing_m), params)

@@ -11,8 +11,8 @@ Each segment (points P, normals N, world frame, metres) is fitted two ways:
 Guesses (4x4 world_from_object):
 
 - cylinder side of radius r, axial extent [t0, t1]: for each cylinder model with |r - r_m| within
-  tolerance and t1 - t0 <= h_m + slack, axis a, centre on the fitted axis with a cap at t0, at t1,
-  or the middle of the extent;
+  tolerance, axis a, centre on the fitted axis with a cap at t0 or at t1, and, when
+  t1 - t0 <= h_m + slack, also in the middle of the extent;
 - plane: for each box model and each face (object axis k along the outward normal), the face's
   edges along the sides of the segment's minimum-area rectangle (both assignments), centred on the
   rectangle or with a model corner on each rectangle corner (occluded or merged coplanar faces);
@@ -27,8 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from od_grasp_planner.object_catalogue import ObjectModel
+from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
+from od_perception.perception_params import PerceptionParams
 from od_perception.symmetry import canonical_rotation
+
+_PLANE_RMS_M = 0.0015  # a segment this flat (RMS off its plane) is a plane
+_CIRCLE_RMS_M = 0.002  # a segment this close (RMS) to its fitted circle is a cylinder side
+_MAX_SINK_M = 0.01  # a guess whose lowest point is deeper below the table top is dropped
 
 
 @dataclass(frozen=True)
@@ -66,18 +71,20 @@ def frame_with_axis(axis: np.ndarray, reference: np.ndarray | None = None) -> np
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def fit_segment(points: np.ndarray, normals: np.ndarray) -> SegmentFit:
-    """Plane and cylinder fits of one segment ((N, 3) points and normals, N >= 3)."""
+def fit_segment(points: np.ndarray, normals: np.ndarray, axis: np.ndarray | None = None) -> SegmentFit:
+    """Plane and cylinder fits of one segment ((N, 3) points and normals, N >= 3); ``axis`` fixes
+    the cylinder axis instead of estimating it from the normals."""
     centroid = points.mean(axis=0)
     centred = points - centroid
     evals, evecs = np.linalg.eigh(centred.T @ centred / len(points))
     normal = evecs[:, 0] if np.dot(evecs[:, 0], normals.mean(axis=0)) >= 0 else -evecs[:, 0]
     extent = float(2.0 * np.sqrt(max(evals[2], 0.0)) * np.sqrt(3.0))
     plane_rms = float(np.sqrt(max(evals[0], 0.0)))
-    n_evals, n_evecs = np.linalg.eigh(normals.T @ normals / len(normals))
-    if n_evals[1] < 0.02:  # normals all parallel: no curvature to fit a cylinder to
-        return SegmentFit(centroid, normal, plane_rms, extent)
-    axis = n_evecs[:, 0]
+    if axis is None:
+        n_evals, n_evecs = np.linalg.eigh(normals.T @ normals / len(normals))
+        if n_evals[1] < 0.02:  # normals all parallel: no curvature to fit a cylinder to
+            return SegmentFit(centroid, normal, plane_rms, extent)
+        axis = n_evecs[:, 0]
     rot = frame_with_axis(axis)
     xy = centred @ rot[:, :2]
     a = np.column_stack([2 * xy, np.ones(len(xy))])
@@ -88,6 +95,109 @@ def fit_segment(points: np.ndarray, normals: np.ndarray) -> SegmentFit:
     t = (points - axis_point) @ axis
     axial = (float(t.min()), float(t.max()))
     return SegmentFit(centroid, normal, plane_rms, extent, axis, axis_point, radius, circle_rms, axial)
+
+
+def robust_cylinder_fit(
+    points: np.ndarray,
+    normals: np.ndarray,
+    rng: np.random.Generator,
+    radius_range_m: tuple[float, float],
+    tolerance_m: float = 0.002,
+    samples: int = 64,
+) -> tuple[SegmentFit, np.ndarray] | None:
+    """RANSAC cylinder side in a segment that mixes surfaces; (fit over the inliers, inlier mask).
+
+    Axis candidates are cross products of random normal pairs (the normals of a cylinder side are
+    perpendicular to its axis); the best one has the most normals within 12 degrees of
+    perpendicular. Circles through random point triples of those points (projected along the axis,
+    radius within ``radius_range_m``) are scored by points within ``tolerance_m`` of the circle.
+    """
+    n = len(points)
+    if n < 10:
+        return None
+    i, j = rng.integers(n, size=(2, samples))
+    axes = np.cross(normals[i], normals[j])
+    norm = np.linalg.norm(axes, axis=1)
+    axes = axes[norm > np.sin(np.radians(20.0))] / norm[norm > np.sin(np.radians(20.0)), None]
+    if len(axes) == 0:
+        return None
+    perpendicular = np.abs(normals @ axes.T) < np.sin(np.radians(12.0))
+    best = int(np.argmax(perpendicular.sum(axis=0)))
+    side = perpendicular[:, best]
+    if side.sum() < 10:
+        return None
+    _, evecs = np.linalg.eigh(normals[side].T @ normals[side])
+    axis = evecs[:, 0]
+    rot = frame_with_axis(axis)
+    xy = points @ rot[:, :2]
+    k = rng.integers(n, size=(samples, 3))
+    centre, radius = _circumcircles(xy[k[:, 0]], xy[k[:, 1]], xy[k[:, 2]])
+    ok = np.isfinite(radius) & (radius >= radius_range_m[0]) & (radius <= radius_range_m[1])
+    if not ok.any():
+        return None
+    centre, radius = centre[ok], radius[ok]
+    offset = xy[:, None, :] - centre[None]
+    rho = np.linalg.norm(offset, axis=2)
+    # Inliers lie on the circle and their normals point radially outwards (30 degrees).
+    radial = np.einsum("nkj,nj->nk", offset, normals @ rot[:, :2]) > np.cos(np.radians(30.0)) * rho
+    inlier_sets = (np.abs(rho - radius[None]) < tolerance_m) & radial & side[:, None]
+    b = int(np.argmax(inlier_sets.sum(axis=0)))
+    inliers = inlier_sets[:, b]
+    if inliers.sum() < 10:
+        return None
+    inliers &= _longest_run(points @ axis, inliers, gap_m=0.01)
+    fit = fit_segment(points[inliers], normals[inliers], axis)
+    return fit, inliers
+
+
+def _longest_run(t: np.ndarray, mask: np.ndarray, gap_m: float) -> np.ndarray:
+    """Mask of the masked values of ``t`` in the longest run without a gap wider than ``gap_m``."""
+    idx = np.flatnonzero(mask)
+    order = idx[np.argsort(t[idx])]
+    breaks = np.flatnonzero(np.diff(t[order]) > gap_m)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(order)]])
+    r = int(np.argmax(ends - starts))
+    out = np.zeros(len(t), dtype=bool)
+    out[order[starts[r]:ends[r]]] = True
+    return out
+
+
+def _circumcircles(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (K, 2) and radii (K,) of the circles through 2D point triples (inf when collinear)."""
+    d = 2.0 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
+    safe = np.where(np.abs(d) > 1e-12, d, np.nan)
+    a2, b2, c2 = (np.sum(v * v, axis=1) for v in (a, b, c))
+    ux = (a2 * (b[:, 1] - c[:, 1]) + b2 * (c[:, 1] - a[:, 1]) + c2 * (a[:, 1] - b[:, 1])) / safe
+    uy = (a2 * (c[:, 0] - b[:, 0]) + b2 * (a[:, 0] - c[:, 0]) + c2 * (b[:, 0] - a[:, 0])) / safe
+    centre = np.column_stack([ux, uy])
+    radius = np.linalg.norm(a - centre, axis=1)
+    return centre, np.where(np.isfinite(radius), radius, np.inf)
+
+
+def robust_plane_fit(
+    points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, tolerance_m: float = 0.0015, samples: int = 48
+) -> tuple[SegmentFit, np.ndarray] | None:
+    """RANSAC plane (3-point samples) in a mixed segment; (fit over the inliers, inlier mask)."""
+    n = len(points)
+    if n < 10:
+        return None
+    k = rng.integers(n, size=(samples, 3))
+    nrm = np.cross(points[k[:, 1]] - points[k[:, 0]], points[k[:, 2]] - points[k[:, 0]])
+    length = np.linalg.norm(nrm, axis=1)
+    good = length > 1e-9
+    if not good.any():
+        return None
+    nrm = nrm[good] / length[good, None]
+    dist = np.abs(points @ nrm.T - np.sum(points[k[good, 0]] * nrm, axis=1))
+    # Inliers must also have normals agreeing with the plane (25 degrees).
+    agree = np.abs(normals @ nrm.T) > np.cos(np.radians(25.0))
+    inlier_sets = (dist < tolerance_m) & agree
+    b = int(np.argmax(inlier_sets.sum(axis=0)))
+    inliers = inlier_sets[:, b]
+    if inliers.sum() < 10:
+        return None
+    return fit_segment(points[inliers], normals[inliers]), inliers
 
 
 def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -117,13 +227,14 @@ def cylinder_side_guesses(model: ObjectModel, fit: SegmentFit, radius_tol_m: flo
     if fit.axis is None or abs(fit.radius_m - model.radius) > radius_tol_m:
         return []
     t0, t1 = fit.axial_range
-    if t1 - t0 > model.height + slack_m:
-        return []
     axis = fit.axis if fit.axis[2] >= 0 else -fit.axis
     sign = 1.0 if fit.axis[2] >= 0 else -1.0
     t0, t1 = sorted((sign * t0, sign * t1))
     rot = frame_with_axis(axis)
-    centres = {t0 + model.height / 2.0, t1 - model.height / 2.0, (t0 + t1) / 2.0}
+    centres = {t0 + model.height / 2.0, t1 - model.height / 2.0}
+    if t1 - t0 <= model.height + slack_m:
+        centres.add((t0 + t1) / 2.0)
+    # Longer than the model: coaxial objects (a can standing on a can); only a cap at either end.
     return [_transform(rot, fit.axis_point + t * axis) for t in sorted(centres)]
 
 
@@ -204,3 +315,53 @@ def _transform(rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
     t = np.eye(4)
     t[:3, :3], t[:3, 3] = rot, centre
     return t
+
+
+def generate_hypotheses(
+    points: np.ndarray,
+    normals: np.ndarray,
+    segments: np.ndarray,
+    catalogue: Catalogue,
+    table_normal: np.ndarray,
+    table_offset: float,
+    params: PerceptionParams,
+    rng: np.random.Generator,
+) -> list[Hypothesis]:
+    """Initial guesses from every segment of at least ``segment_min_points`` points.
+
+    A segment that is neither a plane nor a cylinder side (touching objects merged by region
+    growing) gets RANSAC cylinder and plane fits, and guesses from each. Guesses whose lowest point
+    is more than 1 cm below the table plane are dropped.
+    """
+    cylinders = [m for m in catalogue if m.shape == "cylinder"]
+    radii = [m.radius for m in cylinders] or [0.0]
+    radius_range = (min(radii) - params.radius_tolerance_m, max(radii) + params.radius_tolerance_m)
+    out: list[Hypothesis] = []
+    for s in range(int(segments.max()) + 1 if len(segments) else 0):
+        mask = segments == s
+        if mask.sum() < params.segment_min_points:
+            break  # segments are ordered by size
+        pts, nrm = points[mask], normals[mask]
+        fit = fit_segment(pts, nrm)
+        surfaces: list[tuple[str, SegmentFit, np.ndarray]] = []
+        if fit.plane_rms_m <= _PLANE_RMS_M:
+            surfaces.append(("plane", fit, pts))
+        elif fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M:
+            surfaces.append(("cylinder", fit, pts))
+        else:
+            for kind, robust in (("cylinder", robust_cylinder_fit(pts, nrm, rng, radius_range)),
+                                 ("plane", robust_plane_fit(pts, nrm, rng))):
+                if robust is not None and robust[1].sum() >= params.segment_min_points:
+                    surfaces.append((kind, robust[0], pts[robust[1]]))
+        for kind, sfit, spts in surfaces:
+            rect = face_rectangle(spts, sfit) if kind == "plane" else None
+            for model in catalogue:
+                if rect is not None:
+                    poses = planar_guesses(model, rect, params.length_slack_m)
+                elif model.shape == "cylinder":
+                    poses = cylinder_side_guesses(model, sfit, params.radius_tolerance_m, params.length_slack_m)
+                else:
+                    poses = []
+                out += [Hypothesis(model.name, p, s) for p in poses
+                        if lowest_height(model, p, table_normal, table_offset) > -_MAX_SINK_M]
+    return out

@@ -1,8 +1,8 @@
 """Synthetic depth clouds of primitive scenes, ray cast with open3d's RaycastingScene (no GPU).
 
 A pinhole camera at ``eye`` (world frame, metres) looks at ``target``; pixel (u, v) of a
-``width_px`` x ``height_px`` image with horizontal field of view ``hfov_deg`` has the ray
-d = normalise(x_c (u + 0.5 - w/2) / f + y_c (v + 0.5 - h/2) / f + z_c), f = (w / 2) / tan(hfov / 2),
+``width_px`` x ``height_px`` image with vertical field of view ``vfov_deg`` has the ray
+d = normalise(x_c (u + 0.5 - w/2) / f + y_c (v + 0.5 - h/2) / f + z_c), f = (h / 2) / tan(vfov / 2),
 where z_c is the viewing direction, x_c = normalise(z_c x up) and y_c = z_c x x_c. A hit at ray
 parameter t (metres) becomes eye + (t + n) d with depth noise n ~ N(0, noise_std_m^2), seeded.
 Hits beyond [min_range_m, max_range_m] are dropped. The table is the 0.40 x 0.40 x 0.02 m box of
@@ -33,14 +33,14 @@ def extra_label(k: int) -> int:
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A pinhole depth camera (Kinect v1-like defaults). Positions in metres, world frame."""
+    """A pinhole depth camera (Kinect v1-like; defaults = the simulator's camera). Metres, world frame."""
 
-    eye_m: tuple[float, float, float] = (0.35, 0.0, 0.80)
+    eye_m: tuple[float, float, float] = (0.25, 0.0, 0.85)
     target_m: tuple[float, float, float] = (0.65, 0.0, 0.05)
-    up: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     width_px: int = 640
     height_px: int = 480
-    hfov_deg: float = 57.0
+    vfov_deg: float = 43.0
     noise_std_m: float = 0.0
     min_range_m: float = 0.3
     max_range_m: float = 4.0
@@ -72,7 +72,7 @@ def camera_rays(camera: CameraSpec) -> np.ndarray:
         raise ValueError("camera 'up' must not be parallel to the viewing direction")
     xc /= np.linalg.norm(xc)
     yc = np.cross(zc, xc)
-    f = (camera.width_px / 2.0) / np.tan(np.radians(camera.hfov_deg) / 2.0)
+    f = (camera.height_px / 2.0) / np.tan(np.radians(camera.vfov_deg) / 2.0)
     u = (np.arange(camera.width_px) + 0.5 - camera.width_px / 2.0) / f
     v = (np.arange(camera.height_px) + 0.5 - camera.height_px / 2.0) / f
     uu, vv = np.meshgrid(u, v)

@@ -1,0 +1,185 @@
+"""od-perception-eval: perception accuracy and speed on random scenes against ground truth.
+
+For each of K scenes (one seeded rng for all): drop N objects in the pybullet simulator
+(od_grasp_sim.scene_generation.generate_scene) and capture its depth camera, or, with
+``--renderer synthetic`` (or when the simulator cannot be imported), place N objects at rest
+without overlap and ray cast them (synthetic_clouds). Then run estimate_objects and compare:
+
+- visible objects: ground-truth objects with at least ``--min-visible-points`` cloud points;
+- identified: visible objects reported under their own name within ``--match-distance-m``;
+- false ids: reported objects absent from the scene or farther than that from their true pose;
+- position error (mm) = |t_est - t_true|; rotation error (deg) modulo the object's symmetry
+  (symmetry.rotation_error_modulo_symmetry), over the correctly named objects in the scene;
+- time_s: wall time of estimate_objects per scene.
+
+Exit status 0, or 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Iterator
+
+import numpy as np
+
+from od_grasp_planner.object_catalogue import Catalogue, load_catalogue
+from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.transforms import pose_to_matrix
+from od_perception.perception_params import PerceptionParams, load_perception_params
+from od_perception.pose_estimation import PerceptionResult, estimate_objects
+from od_perception.symmetry import rotation_error_modulo_symmetry
+from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene
+
+LOG = logging.getLogger("od_perception.eval")
+
+
+def _synthetic_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.random.Generator) -> Iterator[tuple]:
+    camera = CameraSpec(noise_std_m=args.noise_std_m)
+    for k in range(args.scenes):
+        scene = random_table_scene(catalogue, args.objects, rng)
+        cloud = render_scene(scene, catalogue, camera, seed=args.seed * 1000 + k)
+        yield scene, cloud.points_world, cloud.visible_point_counts(), cloud.camera_position
+
+
+def _bullet_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.random.Generator) -> Iterator[tuple]:
+    from od_grasp_sim.bullet_world import BulletWorld
+    from od_grasp_sim.depth_camera import CameraParams, DepthCamera
+    from od_grasp_sim.scene_generation import generate_scene
+
+    world = BulletWorld(catalogue, gui=False, seed=args.seed, with_robot=False)
+    try:
+        camera = DepthCamera(CameraParams(noise_std_m=args.noise_std_m, seed=args.seed))
+        for _ in range(args.scenes):
+            scene = generate_scene(world, args.objects, rng)
+            frame = camera.capture(world.client)
+            ids = np.asarray(frame.point_body_ids)
+            counts = np.array([int(np.sum(ids == world.object_body(o.name))) for o in scene.objects])
+            yield scene, np.asarray(frame.points_world, dtype=float), counts, frame.world_from_camera[:3, 3]
+    finally:
+        world.close()
+
+
+def _errors(catalogue: Catalogue, scene: Scene, result: PerceptionResult, visible: np.ndarray,
+            args: argparse.Namespace) -> dict:
+    truth = {o.name: o for o in scene.objects}
+    seen = {o.name for o, n in zip(scene.objects, visible, strict=True) if n >= args.min_visible_points}
+    out = {"objects": len(seen), "identified": 0, "false_ids": 0, "pos_mm": [], "rot_deg": [], "missed": []}
+    reported = set()
+    for est in result.objects:
+        if est.name not in truth:
+            out["false_ids"] += 1
+            continue
+        true_pose = truth[est.name].pose
+        pos_mm = 1000.0 * float(np.linalg.norm(est.pose[:3] - true_pose[:3]))
+        rot = rotation_error_modulo_symmetry(
+            catalogue.get(est.name), pose_to_matrix(est.pose)[:3, :3], pose_to_matrix(true_pose)[:3, :3]
+        )
+        out["pos_mm"].append(pos_mm)
+        out["rot_deg"].append(rot)
+        if pos_mm > 1000.0 * args.match_distance_m:
+            out["false_ids"] += 1
+        else:
+            reported.add(est.name)
+    out["identified"] = len(seen & reported)
+    out["missed"] = sorted(seen - reported)
+    return out
+
+
+def _stats(values: list[float]) -> dict:
+    if not values:
+        return {"median": None, "p95": None}
+    return {"median": round(float(np.median(values)), 3), "p95": round(float(np.percentile(values, 95)), 3)}
+
+
+def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
+    """Evaluate perception over ``args.scenes`` scenes; the summary dictionary (see module docstring)."""
+    catalogue = load_catalogue()
+    rng = np.random.default_rng(args.seed)
+    renderer = args.renderer
+    if renderer == "bullet":
+        try:
+            import od_grasp_sim.scene_generation  # noqa: F401
+        except ImportError as exc:
+            print(f"od-perception-eval: simulator unavailable ({exc}); using the synthetic renderer", file=sys.stderr)
+            renderer = "synthetic"
+    frames = _bullet_frames if renderer == "bullet" else _synthetic_frames
+    totals = {"objects": 0, "identified": 0, "false_ids": 0, "unknown": 0}
+    pos, rot, times, per_scene = [], [], [], []
+    for k, (scene, points, visible, camera) in enumerate(frames(catalogue, args, rng)):
+        result = estimate_objects(points, catalogue, params, seed=args.seed, camera_position=camera)
+        e = _errors(catalogue, scene, result, visible, args)
+        for key in ("objects", "identified", "false_ids"):
+            totals[key] += e[key]
+        totals["unknown"] += len(result.unknown)
+        pos += e["pos_mm"]
+        rot += e["rot_deg"]
+        times.append(result.time_s)
+        per_scene.append({"scene": k, "missed": e["missed"], "false_ids": e["false_ids"],
+                          "unknown": len(result.unknown), "warnings": result.warnings})
+    return {
+        "renderer": renderer,
+        "seed": args.seed,
+        "objects_per_scene": args.objects,
+        "scenes": len(times),
+        **totals,
+        "identified_fraction": round(totals["identified"] / totals["objects"], 4) if totals["objects"] else None,
+        "position_error_mm": _stats(pos),
+        "rotation_error_deg": _stats(rot),
+        "time_s": _stats(times),
+        "per_scene": per_scene,
+    }
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="od-perception-eval", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", type=int, default=10, help="number of random scenes (default 10)")
+    ap.add_argument("--seed", type=int, default=0, help="rng seed (default 0)")
+    ap.add_argument("--objects", type=int, default=6, help="objects per scene, 1..6 (default 6)")
+    ap.add_argument("--renderer", choices=("bullet", "synthetic"), default="bullet",
+                    help="pybullet simulator (default) or the open3d ray caster")
+    ap.add_argument("--noise-std-m", type=float, default=0.0, help="depth noise standard deviation, metres")
+    ap.add_argument("--min-visible-points", type=int, default=50, help="an object with fewer points is hidden")
+    ap.add_argument("--match-distance-m", type=float, default=0.03, help="farther estimates are false ids")
+    ap.add_argument("--params", default=None, help="perception YAML (default: config/perception.yaml)")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of od-perception-eval."""
+    args = _parser().parse_args(argv)
+    problems = []
+    if args.scenes < 1:
+        problems.append("--scenes must be at least 1")
+    if not 1 <= args.objects <= 6:
+        problems.append("--objects must be within 1..6")
+    if args.noise_std_m < 0:
+        problems.append("--noise-std-m must not be negative")
+    if problems:
+        print("od-perception-eval: " + "; ".join(problems), file=sys.stderr)
+        return 2
+    try:
+        params = load_perception_params(args.params)
+    except ValueError as exc:
+        print(f"od-perception-eval: {exc}", file=sys.stderr)
+        return 2
+    summary = run_eval(args, params)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    ident = summary["identified_fraction"]
+    print(f"renderer {summary['renderer']}, {summary['scenes']} scenes x {args.objects} objects, seed {args.seed}")
+    print(f"visible objects {summary['objects']}, identified {summary['identified']}"
+          f" ({100 * ident:.1f} %)" if ident is not None else "visible objects 0")
+    print(f"false ids {summary['false_ids']}, unknown clusters {summary['unknown']}")
+    for key, unit in (("position_error_mm", "mm"), ("rotation_error_deg", "deg"), ("time_s", "s")):
+        s = summary[key]
+        print(f"{key}: median {s['median']} {unit}, p95 {s['p95']} {unit}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
