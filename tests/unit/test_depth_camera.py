@@ -52,6 +52,7 @@ def test_box_and_table_points_lie_on_their_surfaces(world):
     top = table[table[:, 2] > 0.015]
     assert len(top) > 0.8 * len(table)
     np.testing.assert_allclose(top[:, 2], 0.02, atol=0.002)
+    assert not np.any(frame.point_body_ids == world.floor_id)  # the floor is transparent without a GUI
     # the whole table top is in view
     assert top[:, 0].min() < 0.46 and top[:, 0].max() > 0.84 and np.abs(top[:, 1]).max() > 0.19
 

@@ -4,7 +4,8 @@ World frame = robot base frame (x forward, z up), metres, seconds, kilograms. Th
 static box TABLE_SIZE_XY x 0.02 m centred at TABLE_CENTRE_XY with its top at z = TABLE_TOP_Z,
 standing on the floor (z = 0). Objects are primitive rigid bodies (catalogue mass and friction;
 rolling and spinning friction 0.001 on objects and table, which keeps the published scenes still:
-Bullet's default zero rolling friction lets lying cylinders roll away). Each world owns its own
+Bullet's default zero rolling friction lets lying cylinders roll away). The floor is transparent
+unless ``gui`` (a camera sees background beyond the table). Each world owns its own
 ``p.connect(p.DIRECT)`` client; every pybullet call passes that client id.
 """
 
@@ -87,7 +88,9 @@ class BulletWorld:
         p.setPhysicsEngineParameter(
             fixedTimeStep=self.time_step, numSolverIterations=solver_iterations, physicsClientId=self.client
         )
-        self.floor_id = self._static_box((0, 0, -0.05), (5.0, 5.0, 0.05), (0.9, 0.9, 0.9, 1))
+        # The floor is transparent (alpha 0) without a GUI: rendering it tripled the depth camera's time, and
+        # beyond the table the camera then sees background (no points), which perception ignores anyway.
+        self.floor_id = self._static_box((0, 0, -0.05), (5.0, 5.0, 0.05), (0.9, 0.9, 0.9, 1.0 if gui else 0.0))
         table_half = (TABLE_SIZE_XY[0] / 2, TABLE_SIZE_XY[1] / 2, TABLE_THICKNESS_M / 2)
         table_centre = (TABLE_CENTRE_XY[0], TABLE_CENTRE_XY[1], TABLE_TOP_Z - TABLE_THICKNESS_M / 2)
         self.table_id = self._static_box(table_centre, table_half, (0.55, 0.4, 0.25, 1))
