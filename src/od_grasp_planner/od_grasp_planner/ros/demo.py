@@ -61,26 +61,52 @@ def wait_future(future, timeout_s: float, graph: Bringup | None = None, what: st
     return future.result()
 
 
-def run_demo(graph: Bringup, client: GraphClient, objects: int, seed: int, method: str, timeout_s: float,
-             out=sys.stdout) -> int:
-    from od_grasp_planner.ros.action_client import SafeActionClient as ActionClient
-    from od_interfaces_py.action import ClearTable
+def reset_scene(client: GraphClient, objects: int = 0, seed: int = 0, scene_text: str = "",
+                graph: Bringup | None = None, timeout_s: float = 120.0):
+    """Call /od/sim/reset_scene; returns the response (success, message, objects)."""
     from od_interfaces_py.srv import ResetScene
 
     reset = client.node.create_client(ResetScene, "/od/sim/reset_scene")
-    if not reset.wait_for_service(timeout_sec=10.0):
-        print("demo: /od/sim/reset_scene is not available", file=out)
-        return 1
-    reply = wait_future(reset.call_async(ResetScene.Request(num_objects=objects, seed=seed)), 120.0, graph,
-                        "reset_scene reply")
+    try:
+        if not reset.wait_for_service(timeout_sec=10.0):
+            raise RuntimeError("/od/sim/reset_scene is not available")
+        request = ResetScene.Request(num_objects=objects, seed=seed, scene_text=scene_text)
+        return wait_future(reset.call_async(request), timeout_s, graph, "reset_scene reply")
+    finally:
+        client.node.destroy_client(reset)
+
+
+def clear_table_goal(client: GraphClient, method: str = "od", max_picks: int = 0, feedback=None,
+                     graph: Bringup | None = None, timeout_s: float = 900.0):
+    """Send /od/clear_table and wait; returns (accepted, status, result or None)."""
+    from od_grasp_planner.ros.action_client import SafeActionClient
+    from od_interfaces_py.action import ClearTable
+
+    action = SafeActionClient(client.node, ClearTable, "/od/clear_table")
+    try:
+        if not action.wait_for_server(timeout_sec=10.0):
+            raise RuntimeError("/od/clear_table is not available")
+        goal = ClearTable.Goal(method=method, max_picks=max_picks)
+        handle = wait_future(action.send_goal_async(goal, feedback_callback=feedback), 10.0, graph, "goal response")
+        if not handle.accepted:
+            return False, None, None
+        try:
+            outcome = wait_future(handle.get_result_async(), timeout_s, graph, "clear-table result")
+        except RuntimeError:
+            handle.cancel_goal_async()
+            raise
+        return True, outcome.status, outcome.result
+    finally:
+        action.destroy()
+
+
+def run_demo(graph: Bringup, client: GraphClient, objects: int, seed: int, method: str, timeout_s: float,
+             out=sys.stdout) -> int:
+    reply = reset_scene(client, objects, seed, graph=graph)
     if not reply.success:
         print(f"demo: reset failed: {reply.message}", file=out)
         return 1
     print(f"demo: {reply.message}", file=out, flush=True)
-    action = ActionClient(client.node, ClearTable, "/od/clear_table")
-    if not action.wait_for_server(timeout_sec=10.0):
-        print("demo: /od/clear_table is not available", file=out)
-        return 1
     t0 = time.monotonic()
 
     def on_feedback(msg) -> None:
@@ -89,17 +115,10 @@ def run_demo(graph: Bringup, client: GraphClient, objects: int, seed: int, metho
         print(f"  {time.monotonic() - t0:7.2f} s  cycle {f.cycle}  picked {f.picked_count}  {f.stage:<8} "
               f"{f.object_name}{detail}", file=out, flush=True)
 
-    handle = wait_future(action.send_goal_async(ClearTable.Goal(method=method), feedback_callback=on_feedback),
-                         10.0, graph, "goal response")
-    if not handle.accepted:
+    accepted, _, r = clear_table_goal(client, method, 0, on_feedback, graph, timeout_s)
+    if not accepted:
         print("demo: the executor rejected the goal (another run in progress?)", file=out)
         return 1
-    try:
-        outcome = wait_future(handle.get_result_async(), timeout_s, graph, "clear-table result")
-    except RuntimeError:
-        handle.cancel_goal_async()
-        raise
-    r = outcome.result
     n_total = len(reply.objects.objects)
     print(f"demo: {'CLEARED' if r.success else 'NOT CLEARED'}: {r.message}", file=out)
     print(f"demo: picked {len(r.picked)}/{n_total} {list(r.picked)}, fallen {len(r.fallen)} {list(r.fallen)}, "

@@ -10,6 +10,7 @@ ends the goal with a message naming it, and the node keeps serving.
 from __future__ import annotations
 
 import threading
+import traceback
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -62,6 +63,9 @@ class ExecutorNode(Node):
     def _execute(self, goal_handle) -> ClearTable.Result:
         try:
             return self._run(goal_handle)
+        except Exception as exc:  # a bug must still end the goal with a message, and the node keeps serving
+            self.get_logger().error(f"clear_table failed: {traceback.format_exc()}")
+            return self._end(goal_handle, ClearTable.Result(), f"internal error: {exc!r}", "abort")
         finally:
             with self._guard:
                 self._active = False
@@ -113,8 +117,10 @@ class ExecutorNode(Node):
     def _end(self, goal_handle, result: ClearTable.Result, message: str, how: str) -> ClearTable.Result:
         result.message = message
         {"succeed": goal_handle.succeed, "abort": goal_handle.abort, "cancel": goal_handle.canceled}[how]()
-        log = self.get_logger().info if how == "succeed" else self.get_logger().warning
-        log(f"clear_table {how}: {message}")
+        if how == "succeed":
+            self.get_logger().info(f"clear_table succeeded: {message}")
+        else:
+            self.get_logger().warning(f"clear_table {how}: {message}")
         return result
 
 
