@@ -2,7 +2,8 @@
 
 One cycle: observe the table -> plan (OD or GR, pipeline.py) -> open the gripper -> follow the
 path to the pre-grasp -> straight approach -> close until the fingers stall -> lift straight up ->
-re-observe and verify the object rose with the hand -> carry to the drop pose, release -> home.
+re-observe and verify the object rose with the hand -> carry to the drop pose, release; the next
+cycle starts from there. After a failed grasp the hand opens and the arm returns home first.
 After each cycle the fallen-object rule compares the observation before the cycle with the one
 after it. The loop ends when the table is empty (success), when no feasible grasp remains
 (the objects left are "aborted"), on cancel, or on a robot fault.
@@ -268,7 +269,9 @@ class _Run:
                 r.failed_grasps += 1
                 self.excluded.add((name, plan.candidate.grasp_id))
                 self.say("verify", name, f"grasp failed: {why}")
-            fault = self.go_home(name)
+            # After a delivery the next path starts at the drop pose (clear of the table and the
+            # camera); after a failure the hand may be at the table, so it returns home first.
+            fault = "" if delivered else self.go_home(name)
             after = self.observe()
             r.fallen += [n for n in fallen_objects(scene, after, exclude=name) if n not in r.fallen]
             if fault:
@@ -276,6 +279,8 @@ class _Run:
                 break
             # Fallen objects leave the run: the rule counts them once, and the loop keeps clearing.
             scene = after
+        if r.success and r.picked:
+            self.go_home("")
         r.cycles = self.cycle
         r.wall_time_s = time.perf_counter() - t_start
         return r

@@ -1,0 +1,73 @@
+"""The clear-table loop: the fallen-object rule, and whole runs in the pybullet world."""
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.clear_table import ClearTableParams, clear_table, fallen_objects
+from od_grasp_planner.pipeline import PlannerContext
+from od_grasp_planner.scene_files import Scene, SceneObject
+
+
+def _scene(**poses):
+    return Scene([SceneObject(n, np.array([*p, 0, 0, 0, 1.0])) for n, p in poses.items()])
+
+
+def test_fallen_rule():
+    before = _scene(leshi=(0.65, 0.0, 0.123), mofang=(0.60, 0.05, 0.05), binggan=(0.70, -0.05, 0.1025),
+                    wangwang=(0.62, 0.10, 0.065), weiquan=(0.7, 0.0, 0.0875))
+    after = _scene(
+        leshi=(0.65, 0.0, 0.123),  # the one picked: never fallen
+        mofang=(0.60, 0.05, 0.035),  # dropped 1.5 cm
+        binggan=(0.70, -0.05 + 0.11, 0.1025),  # moved 11 cm in y
+        wangwang=(0.63, 0.105, 0.065),  # nudged 1 cm: not fallen
+    )  # weiquan vanished from the table: fallen
+    assert sorted(fallen_objects(before, after, exclude="leshi")) == ["binggan", "mofang", "weiquan"]
+    left = _scene(wangwang=(0.81, 0.10, 0.065))
+    assert fallen_objects(_scene(wangwang=(0.79, 0.10, 0.065)), left) == ["wangwang"]
+
+
+def test_unknown_method_is_refused_before_anything_moves(catalogue):
+    class NoRobot:
+        def __getattr__(self, name):
+            raise AssertionError("the robot must not be touched")
+
+    with pytest.raises(ValueError, match="unknown method"):
+        clear_table(lambda: Scene(), NoRobot(), None, "random")
+
+
+@pytest.fixture(scope="module")
+def context():
+    return PlannerContext.create()
+
+
+@pytest.mark.slow
+def test_od_clears_a_three_object_table_in_simulation(context):
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    world, scene = prepare_world(SceneSpec(3, 2), context.catalogue, seed=0)
+    stages = []
+    try:
+        result = clear_table(world.object_poses, BulletBackend(world), context, "od",
+                             feedback=lambda stage, *rest: stages.append(stage))
+        remaining = world.object_poses()
+    finally:
+        world.close()
+    assert result.success, result.message
+    assert sorted(result.picked) == sorted(scene.names) and not result.fallen
+    assert not remaining.objects
+    assert result.trials >= len(scene.objects)
+    assert {"plan", "pregrasp", "approach", "close", "lift", "verify", "carry", "release"} <= set(stages)
+
+
+def test_cancel_stops_before_the_next_cycle(context):
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    world, scene = prepare_world(SceneSpec(3, 1), context.catalogue, seed=0)
+    try:
+        result = clear_table(world.object_poses, BulletBackend(world), context, "od", ClearTableParams(),
+                             should_cancel=lambda: True)
+    finally:
+        world.close()
+    assert not result.success and result.message == "cancelled" and not result.picked

@@ -1,0 +1,108 @@
+"""The OD and GR planning pipelines and the od-plan command line."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from od_grasp_planner import planning_cli
+from od_grasp_planner.configuration_planning import ConfigurationParams
+from od_grasp_planner.pipeline import PlannerContext, PlannerParams, plan_table
+from od_grasp_planner.robot_description import HOME_JOINTS
+from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file, parse_scene_text
+from tests.conftest import published_scene_files
+
+# A cube standing on the long box (lying flat), and a free cylinder.
+STACK = """dingshuji 0.62 0.0 0.05 0 0 0 1
+mofang 0.62 0.0 0.11 0 0 0 1
+leshi 0.70 -0.10 0.123 0 0 0 1
+"""
+
+
+@pytest.fixture(scope="module")
+def context():
+    fast = ConfigurationParams(planning_time_limit_s=0.3)
+    return PlannerContext.create(params=PlannerParams(configuration=fast))
+
+
+def test_od_takes_the_supported_object_before_its_support(context):
+    scene = parse_scene_text(STACK, context.catalogue)
+    plan = plan_table(scene, "od", HOME_JOINTS, context)
+    assert plan.success, plan.reason
+    order = plan.order
+    assert order.index("mofang") < order.index("dingshuji")
+    i, j = scene.names.index("dingshuji"), scene.names.index("mofang")
+    assert plan.matrix[i, j] > plan.matrix[j, i]
+    assert plan.candidate.object_name != "dingshuji"
+    assert plan.trials >= 1 and plan.q_pregrasp.shape == (6,)
+    assert set(plan.timings_s) == {"candidates", "obstruction", "order", "configuration", "total"}
+
+
+def test_gr_has_no_order_but_a_grasp(context):
+    plan = plan_table(parse_scene_text(STACK, context.catalogue), "gr", HOME_JOINTS, context)
+    assert plan.success and plan.matrix is None and plan.order == []
+
+
+def test_bad_requests(context):
+    scene = parse_scene_text(STACK, context.catalogue)
+    with pytest.raises(ValueError, match="unknown method"):
+        plan_table(scene, "best", HOME_JOINTS, context)
+    with pytest.raises(ValueError, match="6 finite"):
+        plan_table(scene, "od", np.full(6, np.nan), context)
+    with pytest.raises(KeyError, match="unknown object"):
+        plan_table(Scene([SceneObject("teapot", np.array([0.6, 0, 0.1, 0, 0, 0, 1.0]))]), "od", HOME_JOINTS, context)
+    empty = plan_table(Scene(), "od", HOME_JOINTS, context)
+    assert not empty.success and "no objects" in empty.reason
+
+
+def test_excluded_grasps_are_not_tried_again(context):
+    scene = parse_scene_text(STACK, context.catalogue)
+    first = plan_table(scene, "gr", HOME_JOINTS, context)
+    again = plan_table(scene, "gr", HOME_JOINTS, context,
+                       excluded_grasps={(first.candidate.object_name, first.candidate.grasp_id)})
+    assert (again.candidate.object_name, again.candidate.grasp_id) != (first.candidate.object_name,
+                                                                       first.candidate.grasp_id)
+
+
+def test_od_plan_json(tmp_path, capsys):
+    path = tmp_path / "stack.txt"
+    path.write_text(STACK)
+    assert planning_cli.main([str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) >= {"method", "objects", "obstruction_matrix", "order", "order_cost", "order_optimal", "grasp",
+                        "timings_s"}
+    assert doc["obstruction_matrix"]["names"] == ["dingshuji", "mofang", "leshi"]
+    values = doc["obstruction_matrix"]["values"]
+    assert len(values) == 3 and all(len(r) == 3 for r in values)
+    assert doc["grasp"]["object"] in doc["order"] and len(doc["grasp"]["tip_pose"]) == 7
+    assert len(doc["grasp"]["joints"]) == 6 and doc["grasp"]["trials"] >= 1
+    assert set(doc["timings_s"]) == {"candidates", "obstruction", "order", "configuration"}
+
+
+@pytest.mark.parametrize("text, where", [
+    ("leshi 1 2\n", ":1:"),
+    ("leshi 0.6 0 0.1 0 0 0 1\nbanana 0 0 0 0 0 0 1\n", ":2:"),
+    ("leshi 0.6 0 0.1 0.5 0 0 1\n", "quaternion"),
+])
+def test_od_plan_bad_input_exits_2_with_one_line(tmp_path, capsys, text, where):
+    path = tmp_path / "bad.txt"
+    path.write_text(text)
+    assert planning_cli.main([str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(path) in err and where in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [3, 4])
+def test_every_published_scene_plans(context, n):
+    quick = replace(context, params=PlannerParams(configuration=ConfigurationParams(planning_time_limit_s=0.2,
+                                                                                    max_trials=20)))
+    found = 0
+    for path in published_scene_files(n):
+        scene = load_scene_file(path, context.catalogue)
+        plan = plan_table(scene, "od", HOME_JOINTS, quick)
+        assert plan.matrix.shape == (n, n + 1) and np.all(np.isfinite(plan.matrix)), path
+        assert sorted(plan.order) == sorted(scene.names)
+        found += plan.success
+    assert found >= 45, f"only {found} of 50 published {n}-object scenes got a grasp"
