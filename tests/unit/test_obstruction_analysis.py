@@ -6,7 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from od_grasp_planner import obstruction_analysis
 from od_grasp_planner.candidates import select_candidates
+from od_grasp_planner.core_benchmark import random_pile
 from od_grasp_planner.grasp_database import GraspDatabase
 from od_grasp_planner.grasp_stability import boxes_overlap
 from od_grasp_planner.object_catalogue import load_catalogue
@@ -91,13 +93,14 @@ def test_ray_hits_agree_with_point_sampling(shape):
     half = np.array([0.05, 0.08, 0.11])
     if shape == "box":
         hits = ray_box_hits(origins, dirs, half)
-        fast = first_hit_box(origins, dirs[:, :, None], np.broadcast_to(half, (n, 3)))[:, 0]
+        fast = np.maximum(first_hit_box(origins, dirs[:, :, None], np.broadcast_to(half, (n, 3)))[:, 0], 0.0)
 
         def inside(p):
             return points_in_box(p, half)
     else:
         hits = ray_cylinder_hits(origins, dirs, half[0], half[2])
         fast = first_hit_cylinder(origins, dirs[:, :, None], np.full(n, half[0]), np.full(n, half[2]))[:, 0]
+        fast = np.maximum(fast, 0.0)
 
         def inside(p):
             return points_in_cylinder(p, half[0], half[2])
@@ -112,6 +115,27 @@ def test_ray_hits_agree_with_point_sampling(shape):
             assert first - 3e-4 <= fast[i] <= first + 1e-12
         elif hits.hit[i]:
             assert hits.t_exit[i] - max(hits.t_enter[i], 0.0) < 1e-3 or hits.t_enter[i] > 1.0
+
+
+def test_fast_ray_kernels_handle_axis_parallel_rays():
+    o = np.array([[0.01, 0.0, 1.0], [0.06, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])[:, :, None]
+    cyl = first_hit_cylinder(o, d, np.full(3, 0.05), np.full(3, 0.1))[:, 0]
+    assert cyl[0] == pytest.approx(0.9) and np.isinf(cyl[1]) and cyl[2] == pytest.approx(0.95)
+    box = first_hit_box(o, d, np.full((3, 3), 0.05))[:, 0]
+    assert box[0] == pytest.approx(0.95) and np.isinf(box[1]) and box[2] == pytest.approx(0.95)
+
+
+def test_culling_changes_no_value(catalogue, database, monkeypatch):
+    scenes = [random_pile(catalogue, np.random.default_rng(seed)) for seed in range(3)]
+    scenes.append(_leaning_scene()[0])
+    culled = [_analyse(scene, catalogue, database) for scene in scenes]
+    monkeypatch.setattr(obstruction_analysis, "_cone_reaches",
+                        lambda obs, apex, approach: np.ones((len(apex), len(obs.column)), dtype=bool))
+    for scene, fast in zip(scenes, culled, strict=True):
+        full = _analyse(scene, catalogue, database)
+        assert np.array_equal(fast.candidate_od, full.candidate_od)
+        assert np.count_nonzero(full.candidate_od) > 0
 
 
 # --- OD on constructed candidates -------------------------------------------------------------------

@@ -62,9 +62,16 @@ def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: Candida
     rot, pos = world_from_tip[:, :3, :3], world_from_tip[:, :3, 3]
     hit = np.zeros(k, dtype=bool)
     for local_c, half in gripper_boxes_batch(opening):
-        centres = np.einsum("kij,kj->ki", rot, local_c) + pos
-        hit |= boxes_overlap(np.broadcast_to(centre_table, (k, 3)), eye, np.broadcast_to(half_table, (k, 3)),
-                             centres, rot, half)
+        centres = np.matmul(rot, local_c[:, :, None])[:, :, 0] + pos
+        reach = np.abs(rot) @ half[0] if np.all(half == half[0]) else np.einsum("kij,kj->ki", np.abs(rot), half)
+        below_top = centres[:, 2] - reach[:, 2] <= params.table_top_z_m
+        above_bottom = centres[:, 2] + reach[:, 2] >= centre_table[2] - half_table[2]
+        inside_xy = np.all(np.abs(centres[:, :2] - centre_table[:2]) + reach[:, :2] <= half_table[:2], axis=1)
+        hit |= below_top & above_bottom & inside_xy  # the box's slab part lies over the table: overlap
+        low = np.flatnonzero(below_top & above_bottom & ~inside_xy & ~hit)  # near an edge: exact test
+        if len(low):
+            hit[low] |= boxes_overlap(np.broadcast_to(centre_table, (len(low), 3)), eye[: len(low)],
+                                      np.broadcast_to(half_table, (len(low), 3)), centres[low], rot[low], half[low])
     return hit
 
 
@@ -131,7 +138,7 @@ def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabas
         if len(grasps) == 0:
             continue
         world_from_object = obj.world_from_object
-        world_from_grasp = np.einsum("ij,kjl->kil", world_from_object, grasps.object_from_grasp)
+        world_from_grasp = np.matmul(world_from_object, grasps.object_from_grasp)
         model = catalogue.get(obj.name)
         keep, score = candidate_mask(model, world_from_object, world_from_grasp, grasps.opening_m, params)
         for k in np.flatnonzero(keep):

@@ -4,7 +4,8 @@ After Zhao et al. 2021 (Algorithm 1 in spirit). For each object (object frame, m
 1. Grasp centres on the skeleton: a cylinder's axis, a box's three centre lines, points every
    ``skeleton_spacing_m`` from the centre out to the primitive's extent.
 2. At each centre, stand-off directions s on a spherical grid about the object z axis (polar
-   angles ``polar_angles_deg``, azimuth every ``azimuth_step_deg``); approach a = -s.
+   angles ``polar_angles_deg``; a ring at polar angle t has round(360 / azimuth_step_deg * sin t)
+   equally spaced azimuths, so the grid is about equally dense); approach a = -s.
 3. Roll about the approach every ``roll_step_deg`` in [0, 180) (a parallel gripper is symmetric
    under a half turn). Roll 0 closes along ``normalize(a x z)`` (horizontal for side grasps).
 4. Depth: the tip frame sits ``depth`` back from the centre along the approach, for each of
@@ -43,7 +44,7 @@ from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.resources import package_data_path
 
 LOG = logging.getLogger(__name__)
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 APPROACH_CLASSES = ("side", "top", "tilted")
 _CLASS_TOLERANCE_RAD = np.deg2rad(10.0)
 
@@ -164,13 +165,18 @@ def skeleton_points(model: ObjectModel, spacing_m: float) -> np.ndarray:
 
 
 def standoff_directions(polar_angles_deg: tuple[float, ...], azimuth_step_deg: float) -> np.ndarray:
-    """(D, 3) unit stand-off directions (object frame) on the spherical grid; the poles once each."""
+    """(D, 3) unit stand-off directions (object frame) on the spherical grid; the poles once each.
+
+    A ring at polar angle t gets round(360 / azimuth_step_deg * sin t) azimuths (at least one), so
+    the grid is about equally dense over the sphere: 12 at the equator and 8 at 45 degrees for 30.
+    """
     dirs = []
     for polar in np.deg2rad(polar_angles_deg):
-        if np.sin(polar) < 1e-9:
-            dirs.append([0.0, 0.0, np.cos(polar)])
+        count = int(round(360.0 / azimuth_step_deg * np.sin(polar)))
+        if count < 1:
+            dirs.append([0.0, 0.0, 1.0 if np.cos(polar) > 0 else -1.0])
             continue
-        for az in np.deg2rad(np.arange(0.0, 360.0 - 1e-9, azimuth_step_deg)):
+        for az in np.arange(count) * (2 * np.pi / count):
             dirs.append([np.sin(polar) * np.cos(az), np.sin(polar) * np.sin(az), np.cos(polar)])
     return np.array(dirs)
 

@@ -47,8 +47,12 @@ def ray_directions_tip() -> np.ndarray:
 
 
 RAY_DIRECTIONS_TIP = ray_directions_tip()
-_RAYS_T = np.ascontiguousarray(RAY_DIRECTIONS_TIP.T)  # (3, 75)
+# Ray parameters are computed in single precision (about 1e-7 relative, well below a micrometre
+# here): twice as fast as double, and OD = 0.01 ** d changes by under 1e-6 of itself.
+_RAY_DTYPE = np.float32
+_RAYS_T = np.ascontiguousarray(RAY_DIRECTIONS_TIP.T, dtype=_RAY_DTYPE)  # (3, 75)
 _MAX_CONE_RAD = np.deg2rad(max(CONE_ANGLES_DEG))
+_SPHERES = 3  # culling balls per obstacle
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +83,8 @@ class _Obstacles:
     centre: np.ndarray  # (m, 3) world
     half: np.ndarray  # (m, 3) half extents (cylinder: r, r, h/2)
     column: np.ndarray  # (m,) matrix column
-    radius: np.ndarray  # (m,) bounding-sphere radius
+    sphere_centres: np.ndarray  # (m, S, 3) world centres of spheres covering each obstacle
+    sphere_radius: np.ndarray  # (m,) their common radius
 
 
 def _obstacles(scene: Scene, catalogue: Catalogue) -> _Obstacles:
@@ -94,15 +99,42 @@ def _obstacles(scene: Scene, catalogue: Catalogue) -> _Obstacles:
     if np.any(half <= 0) or not np.all(np.isfinite(half)) or not np.all(np.isfinite(centre)):
         raise ValueError("obstacles must have finite centres and positive half extents")
     column = np.array(list(range(n)) + [n] * len(unknown), dtype=int)
-    radius = np.where(is_cyl, np.hypot(half[:, 0], half[:, 2]), np.linalg.norm(half, axis=1))
-    return _Obstacles(is_cyl, rot, centre, half, column, radius)
+    # Cover each obstacle by _SPHERES balls along its longest axis (cylinder: its axis): slab l of
+    # half length L / S around offset (2 l - S + 1) L / S lies in a ball of radius |cross half, L / S|.
+    axis = np.where(is_cyl, 2, np.argmax(half, axis=1))
+    long_half = half[np.arange(len(half)), axis]
+    cross = np.where(is_cyl, half[:, 0], np.sqrt(np.maximum(np.sum(half**2, axis=1) - long_half**2, 0.0)))
+    radius = np.hypot(cross, long_half / _SPHERES)
+    offsets = (2 * np.arange(_SPHERES) - _SPHERES + 1) / _SPHERES  # (S,)
+    axis_world = rot[np.arange(len(half)), :, axis]  # (m, 3)
+    spheres = centre[:, None, :] + offsets[None, :, None] * (long_half[:, None] * axis_world)[:, None, :]
+    return _Obstacles(is_cyl, rot, centre, half, column, spheres, radius)
+
+
+def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    """(K, m) bool: some culling ball of obstacle m meets the ray cone of candidate k.
+
+    A ball (centre at distance d, radius rho) meets the cone of half angle A about u = -a when it
+    contains the apex or the angle between u and the centre is at most A + asin(rho / d).
+    """
+    m, n_s = obs.sphere_centres.shape[:2]
+    radius = np.repeat(obs.sphere_radius, n_s)[None, :]  # (1, m S)
+    centres = obs.sphere_centres.reshape(m * n_s, 3)
+    v = [centres[None, :, i] - apex[:, i : i + 1] for i in range(3)]  # 3 x (K, m S)
+    dist = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    along = -(v[0] * approach[:, 0:1] + v[1] * approach[:, 1:2] + v[2] * approach[:, 2:3])
+    spread = np.minimum(_MAX_CONE_RAD + np.arcsin(np.minimum(1.0, radius / np.maximum(dist, 1e-12))), np.pi)
+    reach = (dist <= radius) | (along >= dist * np.cos(spread) - 1e-9)
+    return reach.reshape(len(apex), m, n_s).any(axis=2)
 
 
 def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.ndarray, c_k: np.ndarray) -> np.ndarray:
     """OD for (candidate, obstacle) pairs: (P,) values in [0, 1]."""
     r_m_t = np.swapaxes(obs.rotation[m_idx], 1, 2)  # obstacle_from_world
     origin = np.matmul(r_m_t, (c_k[k_idx] - obs.centre[m_idx])[:, :, None])[:, :, 0]
-    dirs = np.matmul(np.matmul(r_m_t, rot_k[k_idx]), _RAYS_T)  # (P, 3, 75), obstacle frame
+    local_rot = np.matmul(r_m_t, rot_k[k_idx]).astype(_RAY_DTYPE)
+    dirs = np.matmul(local_rot, _RAYS_T)  # (P, 3, 75), obstacle frame
+    origin_ray = origin.astype(_RAY_DTYPE)
     half = obs.half[m_idx]
     cyl = obs.is_cylinder[m_idx]
     od = np.zeros(len(k_idx))
@@ -111,12 +143,13 @@ def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.nd
         if len(sel) == 0:
             continue
         o, h = origin[sel], half[sel]
+        o_ray, h_ray = origin_ray[sel], h.astype(_RAY_DTYPE)
         if is_cyl:
             inside = points_in_cylinder(o, h[:, 0], h[:, 2])
-            d = first_hit_cylinder(o, dirs[sel], h[:, 0], h[:, 2]).min(axis=1)
+            d = first_hit_cylinder(o_ray, dirs[sel], h_ray[:, 0], h_ray[:, 2]).min(axis=1).astype(float)
         else:
             inside = points_in_box(o, h)
-            d = first_hit_box(o, dirs[sel], h).min(axis=1)
+            d = first_hit_box(o_ray, dirs[sel], h_ray).min(axis=1).astype(float)
         hit = np.isfinite(d)
         od[sel] = np.where(inside, 1.0, np.where(hit, OD_BASE ** np.where(hit, d, 0.0), 0.0))
     return od
@@ -162,13 +195,7 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
         a = rot_k[:, :, 0]
         back = np.array([c.approach_distance_m for c in candidates]) - TEST_POINT_OFFSET_M
         c_k = world_from_grasp[:, :3, 3] - back[:, None] * a
-        v = obs.centre[None, :, :] - c_k[:, None, :]  # (K, m, 3)
-        dist = np.linalg.norm(v, axis=2)
-        cos_theta = -np.einsum("kmi,ki->km", v, a) / np.maximum(dist, 1e-12)
-        half_angle = np.arcsin(np.minimum(1.0, obs.radius[None, :] / np.maximum(dist, 1e-12)))
-        spread = np.minimum(_MAX_CONE_RAD + half_angle, np.pi)
-        near = (dist <= obs.radius[None, :]) | (cos_theta >= np.cos(spread) - 1e-9)
-        near &= obs.column[None, :] != cand_obj[:, None]
+        near = _cone_reaches(obs, c_k, a) & (obs.column[None, :] != cand_obj[:, None])
         k_idx, m_idx = np.nonzero(near)
         if len(k_idx):
             od = _pair_od(obs, k_idx, m_idx, rot_k, c_k)

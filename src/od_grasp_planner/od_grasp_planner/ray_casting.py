@@ -154,23 +154,30 @@ def first_hit_box(origins: np.ndarray, directions: np.ndarray, half_extents: np.
     """Distance to the first hit of ray bundles on boxes (the obstruction hot path), component form.
 
     Args:
-        origins: (P, 3) one origin per bundle, box frame, metres (outside the box; inside gives 0).
+        origins: (P, 3) one origin per bundle, box frame, metres.
         directions: (P, 3, R) R unit directions per bundle, box frame (components along axis 1).
         half_extents: (P, 3) box half sizes, metres.
     Returns:
-        (P, R) hit distance in metres, inf where the ray misses.
+        (P, R) distance along the ray to the entry point in metres (negative from inside), inf
+        where the ray misses. Degenerate grazing rays (in a face plane, parallel to it) count as misses.
     """
-    t_enter = np.full(directions[:, 0, :].shape, -np.inf)
-    t_exit = np.full_like(t_enter, np.inf)
+    lo = -half_extents - origins  # (P, 3): slab bounds relative to the origin
+    hi = half_extents - origins
+    t_enter = t_exit = None
     with np.errstate(divide="ignore", invalid="ignore"):
         for i in range(3):
             inv = 1.0 / directions[:, i, :]
-            t1 = (-half_extents[:, i : i + 1] - origins[:, i : i + 1]) * inv
-            t2 = (half_extents[:, i : i + 1] - origins[:, i : i + 1]) * inv
-            np.maximum(t_enter, np.minimum(t1, t2), out=t_enter)
-            np.minimum(t_exit, np.maximum(t1, t2), out=t_exit)
+            t1 = lo[:, i : i + 1] * inv
+            t2 = np.multiply(hi[:, i : i + 1], inv, out=inv)
+            near = np.minimum(t1, t2)
+            far = np.maximum(t1, t2, out=t1)
+            if t_enter is None:
+                t_enter, t_exit = near, far
+            else:
+                np.maximum(t_enter, near, out=t_enter)
+                np.minimum(t_exit, far, out=t_exit)
     hit = (t_enter <= t_exit) & (t_exit >= 0.0)
-    return np.where(hit, np.maximum(t_enter, 0.0), np.inf)
+    return np.where(hit, t_enter, np.inf)
 
 
 def first_hit_cylinder(
@@ -178,33 +185,44 @@ def first_hit_cylinder(
 ) -> np.ndarray:
     """Distance to the first hit of ray bundles on z-axis cylinders, component form.
 
+    The side roots use the cancellation-free pair ``q = -(b + sign(b) sqrt(b^2 - a c))``,
+    ``t = q / a`` and ``t = c / q``. Works in the inputs' floating type.
+
     Args:
         origins: (P, 3) one origin per bundle, cylinder frame, metres.
         directions: (P, 3, R) unit directions, cylinder frame.
         radius, half_height: (P,) cylinder sizes, metres.
     Returns:
-        (P, R) hit distance in metres (0 from inside), inf where the ray misses.
+        (P, R) distance along the ray to the entry point in metres (negative from inside), inf
+        where the ray misses.
     """
     ox, oy, oz = (origins[:, i : i + 1] for i in range(3))
     dx, dy, dz = directions[:, 0, :], directions[:, 1, :], directions[:, 2, :]
-    r, hh = radius[:, None], half_height[:, None]
-    a = dx * dx + dy * dy
-    b = ox * dx + oy * dy
-    c = ox * ox + oy * oy - r * r
-    disc = b * b - a * c
-    parallel = a < _TINY
-    with np.errstate(divide="ignore", invalid="ignore"):
-        root = np.sqrt(disc)
-        a_safe = np.where(parallel, 1.0, a)
-        side_in = (-b - root) / a_safe
-        side_out = (-b + root) / a_safe
+    c = ox * ox + oy * oy - (radius * radius)[:, None]  # (P, 1)
+    a = dx * dx
+    a += dy * dy
+    b = ox * dx
+    b += oy * dy
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        q = b * b
+        q -= a * c
+        np.sqrt(q, out=q)  # NaN where the line misses the infinite cylinder
+        np.copysign(q, b, out=q)
+        q += b
+        np.negative(q, out=q)
+        t1 = q / a
+        t2 = np.divide(c, q, out=q)
+        side_in = np.minimum(t1, t2)
+        side_out = np.maximum(t1, t2, out=t1)
+        parallel = a <= _TINY
+        if parallel.any():  # along the axis: inside the radius -> unbounded, else a miss
+            inside = np.broadcast_to(c <= 0.0, parallel.shape)[parallel]
+            side_in[parallel] = np.where(inside, -np.inf, np.nan)
+            side_out[parallel] = np.where(inside, np.inf, np.nan)
         inv_z = 1.0 / dz
-        z1 = (-hh - oz) * inv_z
-        z2 = (hh - oz) * inv_z
-    inside_radially = c <= 0.0
-    side_in = np.where(parallel, np.where(inside_radially, -np.inf, np.inf), side_in)
-    side_out = np.where(parallel, np.where(inside_radially, np.inf, -np.inf), side_out)
-    t_enter = np.maximum(side_in, np.minimum(z1, z2))
-    t_exit = np.minimum(side_out, np.maximum(z1, z2))
-    hit = (disc >= 0.0) & (t_enter <= t_exit) & (t_exit >= 0.0)
-    return np.where(hit, np.maximum(t_enter, 0.0), np.inf)
+        z1 = (-half_height[:, None] - oz) * inv_z
+        z2 = np.multiply(half_height[:, None] - oz, inv_z, out=inv_z)
+    np.maximum(side_in, np.minimum(z1, z2), out=side_in)
+    np.minimum(side_out, np.maximum(z1, z2, out=z1), out=side_out)
+    hit = (side_in <= side_out) & (side_out >= 0.0)
+    return np.where(hit, side_in, np.inf)

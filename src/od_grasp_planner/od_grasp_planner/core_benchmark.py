@@ -1,0 +1,170 @@
+"""Timing of the OD planning core: candidates, obstruction analysis and exact order search.
+
+Run ``python -m od_grasp_planner.core_benchmark`` (``--help`` for options). Prints, per setting,
+the median and 90th percentile wall-clock time per call (ms) of select_candidates and
+analyse_obstruction on: the published 4-object scenes (if ../shared is next to the repository, or
+``--scenes DIR``), random 6-object piles of the six catalogue objects, and random 20-object piles
+(catalogue objects copied under new names); then exact order planning on the 6-object matrices
+and on random matrices, and the largest n whose random matrices (density 0.4 and 1.0, seeded) all
+solve exactly within 100 ms. Goals from the project brief: <= 2 ms (6 objects) and <= 20 ms
+(20 objects) per obstruction analysis, <= 1 ms per exact order at 6 objects.
+
+Random piles: each object upright or lying (random yaw), x in 0.65 +/- 0.13 m, y in +/- 0.13 m
+(20 objects: +/- 0.2 m), dropped onto the table or onto the highest earlier object whose
+bounding box it overlaps in xy (a rough pile: poses are not physically settled).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from od_grasp_planner.candidates import select_candidates
+from od_grasp_planner.grasp_database import GraspDatabase
+from od_grasp_planner.object_catalogue import Catalogue, load_catalogue
+from od_grasp_planner.obstruction_analysis import analyse_obstruction
+from od_grasp_planner.order_search import plan_order
+from od_grasp_planner.scene_files import TABLE_TOP_Z, Scene, SceneObject, load_scene_file
+from od_grasp_planner.transforms import make_transform, matrix_to_pose, rotation_about_axis
+
+_Z = np.array([0.0, 0.0, 1.0])
+
+
+def copied_catalogue(catalogue: Catalogue, n: int) -> Catalogue:
+    """n objects: the catalogue's objects cycled, renamed ``<name>_<k>`` with fresh ids."""
+    models = list(catalogue)
+    return Catalogue([dataclasses.replace(models[k % len(models)], name=f"{models[k % len(models)].name}_{k}", id=k + 1)
+                      for k in range(n)])
+
+
+def copied_database(database: GraspDatabase, catalogue: Catalogue) -> GraspDatabase:
+    """Grasp sets of a copied_catalogue, shared with the originals (no regeneration)."""
+    sets = {}
+    for model in catalogue:
+        original = database.for_object(model.name.rsplit("_", 1)[0])
+        sets[model.name] = dataclasses.replace(original, object_name=model.name)
+    return GraspDatabase(sets, database.params)
+
+
+def random_pile(catalogue: Catalogue, rng: np.random.Generator, spread_xy_m: float = 0.13) -> Scene:
+    """A rough random pile of every catalogue object (module docstring)."""
+    placed: list[tuple[np.ndarray, np.ndarray]] = []  # world AABB (lo, hi) per placed object
+    objects = []
+    for model in catalogue:
+        yaw = rng.uniform(0.0, 2 * np.pi)
+        rot = rotation_about_axis(_Z, yaw)
+        if rng.random() < 0.5:
+            rot = rot @ rotation_about_axis(np.array([1.0, 0.0, 0.0]), np.pi / 2)
+        half_world = np.abs(rot) @ np.asarray(model.half_extents)
+        xy = np.array([0.65, 0.0]) + rng.uniform(-spread_xy_m, spread_xy_m, 2)
+        base = TABLE_TOP_Z
+        for lo, hi in placed:
+            if np.all(np.abs(xy - (lo[:2] + hi[:2]) / 2) < half_world[:2] + (hi[:2] - lo[:2]) / 2):
+                base = max(base, hi[2])
+        centre = np.array([xy[0], xy[1], base + half_world[2] + 0.001])
+        placed.append((centre - half_world, centre + half_world))
+        objects.append(SceneObject(model.name, matrix_to_pose(make_transform(rot, centre))))
+    return Scene(objects)
+
+
+def _time_call(fn, repeats: int) -> float:
+    fn()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def _summary(label: str, values: list[float], extra: str = "") -> str:
+    values = sorted(values)
+    p90 = values[min(len(values) - 1, int(0.9 * len(values)))]
+    median = statistics.median(values)
+    return f"{label:<44} median {median:7.3f} ms   p90 {p90:7.3f} ms   max {values[-1]:7.3f} ms  {extra}"
+
+
+def bench_scenes(label: str, scenes: list[Scene], catalogue: Catalogue, database: GraspDatabase, repeats: int):
+    """Print candidate and obstruction timings over scenes; return their obstruction matrices."""
+    t_cand, t_obs, counts, matrices = [], [], [], []
+    for scene in scenes:
+        cands = select_candidates(scene, catalogue, database)
+        t_cand.append(_time_call(lambda s=scene: select_candidates(s, catalogue, database), repeats))
+        t_obs.append(_time_call(lambda s=scene, c=cands: analyse_obstruction(s, catalogue, c), repeats))
+        counts.append(len(cands))
+        matrices.append(analyse_obstruction(scene, catalogue, cands).matrix)
+    info = f"({len(scenes)} scenes, {int(statistics.median(counts))} candidates median)"
+    print(_summary(f"select_candidates, {label}", t_cand))
+    print(_summary(f"analyse_obstruction, {label}", t_obs, info))
+    return matrices
+
+
+def bench_orders(label: str, matrices: list[np.ndarray], repeats: int) -> None:
+    times, optimal = [], 0
+    for m in matrices:
+        optimal += plan_order(m).optimal
+        times.append(_time_call(lambda m=m: plan_order(m), repeats))
+    print(_summary(f"plan_order, {label}", times, f"({optimal}/{len(matrices)} proven optimal)"))
+
+
+def largest_exact_n(rng: np.random.Generator, limit_s: float = 0.1, trials: int = 5, n_max: int = 40) -> int:
+    """Largest n such that every seeded random matrix up to n is solved exactly within limit_s."""
+    best = 0
+    for n in range(2, n_max + 1):
+        times, ok = [], True
+        for t in range(trials):
+            density = (0.4, 1.0)[t % 2]
+            m = rng.random((n, n)) * (rng.random((n, n)) < density)
+            start = time.perf_counter()
+            result = plan_order(m, time_limit_s=limit_s)
+            times.append((time.perf_counter() - start) * 1e3)
+            ok &= result.optimal
+        print(f"  n = {n:2d}: exact {'yes' if ok else 'no '}  median {statistics.median(times):7.2f} ms  "
+              f"max {max(times):7.2f} ms")
+        if not ok:
+            break
+        best = n
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m od_grasp_planner.core_benchmark",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=Path, help="the published N = 4 scene directory (default: ../shared/...)")
+    parser.add_argument("--layouts", type=int, default=30, help="random piles per size")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls per scene")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cache-dir", help="grasp cache directory (default: $OD_GRASP_CACHE or ~/.cache/od_grasp)")
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    catalogue = load_catalogue()
+    start = time.perf_counter()
+    database = GraspDatabase.load(catalogue, cache_dir=args.cache_dir)
+    sizes = {name: len(database.for_object(name)) for name in database.names}
+    print(f"grasp database: {sum(sizes.values())} grasps ({sizes}) in {time.perf_counter() - start:.2f} s")
+    scene_dir = args.scenes or Path(__file__).resolve().parents[3].parent / "shared" / "scenes" / "zhao2021" / "4"
+    if scene_dir.is_dir():
+        published = [load_scene_file(p, catalogue) for p in sorted(scene_dir.glob("*.txt"))]
+        bench_scenes("published N=4", published, catalogue, database, args.repeats)
+    else:
+        print(f"published scenes not found at {scene_dir}; skipped")
+    piles6 = [random_pile(catalogue, rng) for _ in range(args.layouts)]
+    matrices6 = bench_scenes("random piles n=6", piles6, catalogue, database, args.repeats)
+    catalogue20 = copied_catalogue(catalogue, 20)
+    database20 = copied_database(database, catalogue20)
+    piles20 = [random_pile(catalogue20, rng, spread_xy_m=0.2) for _ in range(max(5, args.layouts // 3))]
+    bench_scenes("random piles n=20", piles20, catalogue20, database20, max(3, args.repeats // 4))
+    bench_orders("n=6 pile matrices", matrices6, args.repeats)
+    random6 = [rng.random((6, 7)) * (rng.random((6, 7)) < 0.5) for _ in range(args.layouts)]
+    bench_orders("n=6 random matrices", random6, args.repeats)
+    print("exact order planning within 100 ms on random matrices:")
+    print(f"largest n solved exactly within 100 ms: {largest_exact_n(rng)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
