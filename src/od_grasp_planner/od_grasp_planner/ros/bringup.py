@@ -189,13 +189,26 @@ class Bringup:
         proc = self.processes[name]
         return f"{name} exited with code {proc.returncode()}; last lines of {proc.log_path}:\n{proc.log_tail(lines)}"
 
-    def restart(self, name: str) -> None:
-        """Start a stopped node again and wait for it to be ready."""
+    def restart(self, name: str, timeout_s: float | None = None) -> None:
+        """Start a node again (stopping it first if it still runs) and wait until it is ready.
+
+        A SIGKILLed node stays on the ROS graph until its DDS lease expires, so the graph alone
+        cannot tell the new process is up: this also waits for its "<name> ready" log line.
+        """
         spec = next(s for s in self.config.nodes if s.name == name)
         self.processes[name].stop()
-        proc = NodeProcess(name, spec.command(), ros_environment(self.domain_id), self.log_dir / f"{name}.log")
+        log_path = self.log_dir / f"{name}.log"
+        offset = log_path.stat().st_size if log_path.exists() else 0
+        proc = NodeProcess(name, spec.command(), ros_environment(self.domain_id), log_path)
         proc.start()
         self.processes[name] = proc
+        deadline = time.monotonic() + (timeout_s or self.config.startup_timeout_s)
+        while f"{name} ready" not in log_path.read_text(errors="replace")[offset:]:
+            if not proc.is_running():
+                raise BringupError(self.death_report(name))
+            if time.monotonic() > deadline:
+                raise BringupError(f"{name} did not report ready after a restart; log tail:\n{proc.log_tail(20)}")
+            time.sleep(0.05)
         self._wait_ready()
 
     def __enter__(self) -> Bringup:

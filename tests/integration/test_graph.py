@@ -1,0 +1,105 @@
+"""The real node graph (sim_node, planner_node, executor_node as processes) clears a table.
+
+The sim runs 50x faster than real time. The same scene is also cleared by the headless loop in
+this process: the graph must pick the same objects in the same order (it runs the same core loop,
+only through ROS actions and topics).
+"""
+
+from __future__ import annotations
+
+import threading
+from types import SimpleNamespace
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.integration, pytest.mark.slow]
+
+SEED, N_OBJECTS = 2, 3  # a 3-object drop that the headless loop clears without a fallen object
+STAGES = {"plan", "pregrasp", "approach", "close", "lift", "verify", "carry", "release", "home"}
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory, ros_domain_id):
+    pytest.importorskip("rclpy")
+    from od_grasp_planner.ros.bringup import Bringup, load_system_config
+
+    config = load_system_config(overrides={"sim_node": {"time_scale": 50.0}})
+    with Bringup(config, ros_domain_id, tmp_path_factory.mktemp("graph_logs")) as g:
+        yield g
+
+
+def _client(node):
+    return SimpleNamespace(node=node)
+
+
+def test_graph_clears_a_three_object_table_like_the_headless_loop(graph, client_node):
+    from od_grasp_planner.clear_table import clear_table
+    from od_grasp_planner.pipeline import PlannerContext
+    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
+    from od_grasp_sim.benchmark import SceneSpec, make_observer, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    reply = reset_scene(_client(client_node), N_OBJECTS, SEED, graph=graph)
+    assert reply.success, reply.message
+    names = [o.name for o in reply.objects.objects]
+    assert len(names) == N_OBJECTS
+
+    feedback = []
+    accepted, status, result = clear_table_goal(_client(client_node), "od", 0, lambda m: feedback.append(m.feedback),
+                                                graph, timeout_s=150.0)
+    assert accepted
+    assert result.success, f"{result.message}; sim log:\n{graph.processes['sim_node'].log_tail(10)}"
+    assert sorted(result.picked) == sorted(names) and not result.aborted
+    assert set(result.fallen) <= set(names)
+    assert {f.stage for f in feedback} >= STAGES
+    counts = [f.picked_count for f in feedback]
+    assert counts == sorted(counts) and counts[-1] in (N_OBJECTS - 1, N_OBJECTS)
+    assert result.planning_timings.total > 0 and result.execution_time > 0 and result.wall_time > 0
+    assert not graph.dead()
+
+    context = PlannerContext.create()
+    world, scene = prepare_world(SceneSpec(N_OBJECTS, 0), context.catalogue, SEED)
+    try:
+        assert scene.names == names, "the sim node and the benchmark must drop the same scene for a seed"
+        headless = clear_table(make_observer(world, "ground_truth", SEED), BulletBackend(world), context, "od")
+    finally:
+        world.close()
+    assert list(result.picked) == headless.picked
+    assert sorted(result.fallen) == sorted(headless.fallen)
+
+
+def test_plan_is_latched_with_markers(graph, client_node):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from od_grasp_planner.ros.demo import reset_scene, wait_future
+    from od_interfaces_py.msg import GraspPlan
+    from od_interfaces_py.srv import PlanClearTable
+
+    assert reset_scene(_client(client_node), 4, 1, graph=graph).success
+    plan_client = client_node.create_client(PlanClearTable, "/od/plan_clear_table")
+    assert plan_client.wait_for_service(timeout_sec=10.0)
+    # The planner may not have the new latched objects yet: the plan must be for these 4 objects.
+    for _ in range(20):
+        reply = wait_future(plan_client.call_async(PlanClearTable.Request(method="od")), 60.0)
+        if len(reply.plan.obstruction.row_names) == 4:
+            break
+    assert reply.success, reply.message
+    plan = reply.plan
+    assert len(plan.order) == 4 and plan.obstruction.column_names[-1] == "unknown"
+    assert len(plan.obstruction.values) == 4 * 5
+    assert plan.grasps and plan.grasps[0].object_name in plan.order
+    assert len(plan.pregrasp_trajectory.points) >= 2 and plan.timings.total > 0
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    got_plan, got_markers = threading.Event(), threading.Event()
+    plans, markers = [], []
+    client_node.create_subscription(GraspPlan, "/od/plan", lambda m: (plans.append(m), got_plan.set()), latched)
+    client_node.create_subscription(MarkerArray, "/od/markers", lambda m: (markers.append(m), got_markers.set()),
+                                    latched)
+    assert got_plan.wait(10.0) and got_markers.wait(10.0)
+    assert list(plans[-1].order) == list(plan.order)
+    namespaces = {m.ns for m in markers[-1].markers}
+    assert {"objects", "candidates", "chosen"} <= namespaces
+    arrows = [m for m in markers[-1].markers if m.ns == "candidates"]
+    assert arrows and all(m.type == Marker.ARROW and len(m.points) == 2 for m in arrows)
