@@ -189,9 +189,7 @@ class _Run:
         self.say("close", name)
         closed = self.backend.close_gripper()
         self.say("lift", name, f"gripper width {closed.width_m * 1000:.0f} mm, stalled {closed.stalled}")
-        retreat = plan_retreat(self.backend.joint_positions(), self.context.collision_model, name,
-                               lift_m=self.params.lift_m, params=self.context.params.configuration)
-        step = self.move(retreat.path if retreat.success else None, "lift")
+        step = self.lift(name)
         if not step.success:
             return False, step.reason
         self.say("verify", name)
@@ -223,17 +221,32 @@ class _Run:
         if step.success:
             return ""
         # Stuck against something (fingers at the table or an object after a failed grasp): lift
-        # the tip straight up, ignoring only what the hand touches now, then plan home again.
-        model = self.context.collision_model
-        q = self.backend.joint_positions()
-        touching = tuple({b for _, b in model.check(q).pairs} | {name})
-        start = forward_kinematics(q)
-        end = start.copy()
-        end[2, 3] += self.params.lift_m
-        lift = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
-        if lift.fraction > 0.5 and self.move(lift.path, "home").success and self.go_to(HOME_JOINTS, "home").success:
+        # clear first, then plan home again.
+        if self.lift(name).success and self.go_to(HOME_JOINTS, "home").success:
             return ""
         return step.reason
+
+    def lift(self, name: str) -> StepResult:
+        """Lift the tip straight up by lift_m, the object in hand (``name``) ignored.
+
+        When the planned lift is blocked at its start (a finger touching the table or another
+        object), the tip still goes straight up, ignoring only what the hand touches now: moving
+        away along +z cannot push into those.
+        """
+        model = self.context.collision_model
+        q = self.backend.joint_positions()
+        retreat = plan_retreat(q, model, name or None, lift_m=self.params.lift_m,
+                               params=self.context.params.configuration)
+        if not retreat.success:
+            touching = tuple({b for _, b in model.check(q).pairs} | ({name} if name else set()))
+            start = forward_kinematics(q)
+            end = start.copy()
+            end[2, 3] += self.params.lift_m
+            unblocked = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
+            retreat = unblocked if unblocked.fraction > retreat.fraction else retreat
+        if retreat.fraction < 0.5:
+            return StepResult(False, f"lift blocked after {retreat.fraction:.0%}: {retreat.reason}")
+        return self.move(retreat.path, "lift")
 
     def run(self) -> ClearTableResult:
         r = self.result

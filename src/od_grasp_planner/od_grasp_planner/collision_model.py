@@ -37,6 +37,11 @@ from od_grasp_planner.scene_files import Scene
 TABLE_CENTRE_M = (0.65, 0.0, 0.01)
 TABLE_SIZE_M = (0.50, 0.50, 0.02)
 TABLE_NAME = "table"
+# The floor the robot stands on: a slab whose top is 1 mm below the base (base_link starts at z = 0).
+FLOOR_CENTRE_M = (0.0, 0.0, -0.051)
+FLOOR_SIZE_M = (4.0, 4.0, 0.10)
+FLOOR_NAME = "floor"
+STATIC_NAMES = (TABLE_NAME, FLOOR_NAME)
 GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
 ATTACHED = "attached"  # group name standing for the carried object, if any
 ATTACHED_PREFIX = "attached:"
@@ -108,14 +113,15 @@ class CollisionModel:
         self._opening_m = MAX_OPENING_M
         self._attached: _Body | None = None
         table = fcl.CollisionObject(fcl.Box(*TABLE_SIZE_M), fcl.Transform(np.eye(3), np.asarray(TABLE_CENTRE_M)))
-        self._env: dict[str, fcl.CollisionObject] = {TABLE_NAME: table}
+        floor = fcl.CollisionObject(fcl.Box(*FLOOR_SIZE_M), fcl.Transform(np.eye(3), np.asarray(FLOOR_CENTRE_M)))
+        self._env: dict[str, fcl.CollisionObject] = {TABLE_NAME: table, FLOOR_NAME: floor}
         self._scene = Scene()
         self._rebuild_managers()
 
     # ----------------------------------------------------------------- scene and attachment
     def set_scene(self, scene: Scene) -> None:
-        """Replace the environment objects (the table stays). Unknown catalogue names raise KeyError."""
-        env = {TABLE_NAME: self._env[TABLE_NAME]}
+        """Replace the environment objects (table and floor stay). Unknown catalogue names raise KeyError."""
+        env = {name: self._env[name] for name in STATIC_NAMES}
         for obj in scene.objects:
             t = obj.world_from_object
             env[obj.name] = fcl.CollisionObject(

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from od_grasp_planner.collision_model import TABLE_NAME, CollisionModel
+from od_grasp_planner.collision_model import STATIC_NAMES, CollisionModel
 from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
 from od_grasp_planner.motion_planning import (
     DEFAULT_RESOLUTION_RAD,
@@ -222,11 +222,11 @@ def plan_to_joints(
     """Collision-free joint path between two configurations (carry to DROP_JOINTS, return HOME_JOINTS).
 
     When the start touches scene objects (e.g. fingers still at an object after a failed grasp),
-    those objects (never the table) are ignored so the arm can leave; the reason says so.
+    those objects (never the table or floor) are ignored so the arm can leave; the reason says so.
     """
     params = params or ConfigurationParams()
     report = collision_model.check(q_from, opening_m, ignore)
-    env = set(collision_model.environment_names) - {TABLE_NAME}
+    env = set(collision_model.environment_names) - set(STATIC_NAMES)
     touching = tuple(sorted({b for _a, b in report.pairs if b in env}))
     plan = plan_joint_path(
         q_from, q_goal, collision_model.validity_fn(opening_m, ignore + touching), params.planning_time_limit_s,
