@@ -50,18 +50,18 @@ class TablePlane:
         return points @ self.normal + self.offset
 
 
-def as_points(points: object) -> np.ndarray:
-    """(N, 3) float64 copy of ``points`` without non-finite rows; ValueError for another shape."""
+def as_points(points: object, drop_non_finite: bool = True) -> np.ndarray:
+    """(N, 3) float64 ``points`` (non-finite rows dropped unless told not to); ValueError for another shape."""
     arr = np.asarray(points, dtype=float)
     if arr.size == 0:
         return np.zeros((0, 3))
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"points must be an (N, 3) array, got shape {arr.shape}")
-    return arr[np.all(np.isfinite(arr), axis=1)]
+    return arr[np.all(np.isfinite(arr), axis=1)] if drop_non_finite else arr
 
 
 def crop_to_workspace(points: np.ndarray, workspace: Workspace) -> np.ndarray:
-    """The points inside ``workspace``."""
+    """The points inside ``workspace`` (rows with NaN or inf fail every comparison and are dropped)."""
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     keep = (x >= workspace.x_min) & (x <= workspace.x_max) & (np.abs(y) <= workspace.y_half)
     return points[keep & (z >= workspace.z_min) & (z <= workspace.z_max)]

@@ -42,6 +42,8 @@ _RANKING_STRIDE = 3
 _DUPLICATE_DISTANCE_M = 0.003
 _DUPLICATE_ANGLE_DEG = 3.0
 _MAX_ATTEMPTS_PER_K = 3
+_LAZY_RATIO = 0.6
+_REREFINE_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -170,28 +172,42 @@ def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, l
     return by_model
 
 
-def _best_of_model(
-    scorer: HypothesisScorer, name: str, candidates: list[_Candidate]
-) -> tuple[Evaluation, np.ndarray] | None:
-    """Refine the most promising guesses of one model (claimed points discounted); best acceptable."""
-    k = scorer.params.hypotheses_per_model
-    claims = [int(scorer.claimed[c.inliers].sum()) for c in candidates]
-    order = np.argsort([-(c.rank_score - n) for c, n in zip(candidates, claims, strict=True)], kind="stable")
-    model = scorer.models[name].model
-    seen: list[np.ndarray] = []
-    best: tuple[Evaluation, np.ndarray] | None = None
-    for attempt, j in enumerate(order):
-        c = candidates[j]
-        if len(seen) >= k or attempt >= _MAX_ATTEMPTS_PER_K * k or c.rank_score - claims[j] < scorer.params.min_inliers:
+def _refined(scorer: HypothesisScorer, c: _Candidate, claims: int) -> np.ndarray:
+    """The ICP-refined pose of a candidate, redone when others have claimed many of its points."""
+    if c.refined is None or claims - c.refined_claims > _REREFINE_FRACTION * max(len(c.inliers), 1):
+        c.refined, c.refined_claims = scorer.refine(c.hypothesis.name, c.hypothesis.world_from_object), claims
+    return c.refined
+
+
+def _best_this_round(
+    scorer: HypothesisScorer, by_model: dict[str, list[_Candidate]]
+) -> tuple[Evaluation, str, np.ndarray] | None:
+    """Refine guesses in order of their ranking score (points claimed so far discounted), at most
+    ``hypotheses_per_model`` distinct refined poses per model, until the ranking score falls below
+    ``_LAZY_RATIO`` times the best acceptable refined score; that best one is returned."""
+    p = scorer.params
+    pool = []
+    for name, candidates in by_model.items():
+        for c in candidates:
+            claims = int(scorer.claimed[c.inliers].sum())
+            pool.append((c.rank_score - claims, name, c, claims))
+    pool.sort(key=lambda e: -e[0])
+    seen: dict[str, list[np.ndarray]] = {name: [] for name in by_model}
+    attempts: dict[str, int] = dict.fromkeys(by_model, 0)
+    best: tuple[Evaluation, str, np.ndarray] | None = None
+    for estimate, name, c, claims in pool:
+        if estimate < p.min_inliers or (best is not None and estimate < _LAZY_RATIO * best[0].score):
             break
-        if c.refined is None or c.refined_claims != claims[j]:
-            c.refined, c.refined_claims = scorer.refine(name, c.hypothesis.world_from_object), claims[j]
-        if _is_duplicate(model, c.refined, seen):
+        if len(seen[name]) >= p.hypotheses_per_model or attempts[name] >= _MAX_ATTEMPTS_PER_K * p.hypotheses_per_model:
             continue
-        seen.append(c.refined)
-        ev = scorer.evaluate(name, c.refined)
+        attempts[name] += 1
+        pose = _refined(scorer, c, claims)
+        if _is_duplicate(scorer.models[name].model, pose, seen[name]):
+            continue
+        seen[name].append(pose)
+        ev = scorer.evaluate(name, pose)
         if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
-            best = (ev, c.refined)
+            best = (ev, name, pose)
     return best
 
 
@@ -202,11 +218,7 @@ def select_objects(
     by_model = _rank(scorer, hypotheses)
     limit = max_objects if max_objects is not None else len(by_model)
     while by_model and len(scorer.accepted) < limit:
-        best: tuple[Evaluation, str, np.ndarray] | None = None
-        for name, candidates in by_model.items():
-            found = _best_of_model(scorer, name, candidates)
-            if found is not None and (best is None or found[0].score > best[0].score):
-                best = (found[0], name, found[1])
+        best = _best_this_round(scorer, by_model)
         if best is None:
             break
         ev, name, pose = best

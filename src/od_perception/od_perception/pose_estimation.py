@@ -142,7 +142,7 @@ def estimate_objects(
         result.time_s = time.perf_counter() - start
         return result
 
-    points = as_points(points_world)
+    points = as_points(points_world, drop_non_finite=False)  # the crop drops non-finite rows
     if len(points) == 0:
         return finish("empty cloud: no points to perceive")
     ws = Workspace(params.workspace_x_min_m, params.workspace_x_max_m, params.workspace_y_half_m,

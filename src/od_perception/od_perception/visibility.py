@@ -55,11 +55,7 @@ class RangeImage:
         shape = ij.max(axis=0) - self.origin + 1
         self.image = np.full(int(shape[0] * shape[1]), np.inf)
         flat = (ij[:, 0] - self.origin[0]) * shape[1] + (ij[:, 1] - self.origin[1])
-        order = np.lexsort((rng, flat))
-        flat, rng = flat[order], rng[order]
-        first = np.ones(len(flat), dtype=bool)
-        first[1:] = flat[1:] != flat[:-1]
-        self.image[flat[first]] = rng[first]
+        np.minimum.at(self.image, flat, rng)
         self.image = self.image.reshape(tuple(shape))
 
     def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,174 @@
+"""estimate_objects on ray-cast synthetic clouds: known poses, occlusion, leaning, unknowns, failures."""
+
+import numpy as np
+import pytest
+
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.scene_files import TABLE_TOP_Z, Scene, SceneObject
+from od_grasp_planner.transforms import make_transform, matrix_to_pose, pose_to_matrix, rotation_about_axis
+from od_perception.perception_params import PerceptionParams
+from od_perception.pose_estimation import estimate_objects
+from od_perception.symmetry import rotation_error_modulo_symmetry
+from od_perception.synthetic_clouds import CameraSpec, box_mesh, render_scene, sphere_mesh
+
+CAT = load_catalogue()
+X, Y, Z = np.eye(3)
+NOISY = CameraSpec(noise_std_m=0.001)
+
+
+def _obj(name, xy, rotation=None, z=None):
+    model = CAT.get(name)
+    rotation = np.eye(3) if rotation is None else rotation
+    if z is None:  # resting on the table: lowest point on the top surface
+        z = TABLE_TOP_Z + float(np.abs(rotation[2]) @ np.asarray(model.half_extents))
+        if model.shape == "cylinder":
+            c = abs(rotation[2, 2])
+            z = TABLE_TOP_Z + c * model.height / 2 + model.radius * np.sqrt(1 - c * c)
+    return SceneObject(name, matrix_to_pose(make_transform(rotation, np.array([xy[0], xy[1], z]))))
+
+
+def _lying(yaw):
+    return rotation_about_axis(Z, yaw) @ rotation_about_axis(X, np.pi / 2)
+
+
+def _check(result, scene, names=None, pos_mm=5.0, rot_deg=3.0):
+    found = {o.name: o for o in result.objects}
+    for obj in scene.objects:
+        if names is not None and obj.name not in names:
+            continue
+        assert obj.name in found, f"{obj.name} not identified; got {sorted(found)}, warnings {result.warnings}"
+        est = found[obj.name]
+        err = 1000 * np.linalg.norm(est.pose[:3] - obj.pose[:3])
+        rot = rotation_error_modulo_symmetry(
+            CAT.get(obj.name), pose_to_matrix(est.pose)[:3, :3], pose_to_matrix(obj.pose)[:3, :3]
+        )
+        assert err < pos_mm, f"{obj.name}: position error {err:.1f} mm"
+        assert rot < rot_deg, f"{obj.name}: rotation error {rot:.1f} deg"
+        assert 0.0 < est.fitness <= 1.0 and est.inlier_rmse_m < 0.003
+        assert est.id == CAT.get(obj.name).id
+    assert all(o.name in scene.names for o in result.objects), "an object that is not there was reported"
+
+
+def _run(scene, extra=(), seed=0, params=None):
+    cloud = render_scene(scene, CAT, NOISY, extra_meshes=extra, seed=seed)
+    return estimate_objects(cloud.points_world, CAT, params, seed=seed, camera_position=cloud.camera_position), cloud
+
+
+def test_all_six_objects_separated_recovered_within_5mm_and_3deg():
+    scene = Scene([
+        _obj("wangwang", (0.55, -0.12), rotation_about_axis(Z, 0.3)),
+        _obj("weiquan", (0.56, 0.0), _lying(0.4)),
+        _obj("binggan", (0.55, 0.13)),
+        _obj("leshi", (0.72, -0.12), _lying(1.9)),
+        _obj("mofang", (0.70, 0.02), rotation_about_axis(Z, 0.5)),
+        _obj("dingshuji", (0.74, 0.13), rotation_about_axis(Z, 1.1) @ rotation_about_axis(Y, np.pi / 2)),
+    ])
+    result, _ = _run(scene)
+    assert result.warnings == []
+    _check(result, scene)
+    assert len(result.objects) == 6 and result.unknown == []
+    # Canonical poses: cylinder axes point up.
+    for o in result.objects:
+        if CAT.get(o.name).shape == "cylinder":
+            assert pose_to_matrix(o.pose)[2, 2] >= 0.0
+
+
+def test_occluded_pair_both_identified():
+    # A standing tall can in front of (nearer the camera than) the cube hides most of it.
+    scene = Scene([_obj("leshi", (0.58, 0.0)), _obj("mofang", (0.66, 0.04), rotation_about_axis(Z, 0.4))])
+    result, cloud = _run(scene)
+    counts = cloud.visible_point_counts()
+    assert counts[1] < 0.8 * counts[0]  # the cube really is partly hidden
+    _check(result, scene)
+
+
+def _leaning_cylinder(name, box_xy, box_name, tilt):
+    """Cylinder ``name`` leaning towards +y on the top edge of a box on the table (1 mm gap)."""
+    model, box = CAT.get(name), CAT.get(box_name)
+    cz = TABLE_TOP_Z + model.height / 2 * np.cos(tilt) + model.radius * np.sin(tilt)
+    edge_y, edge_z = box_xy[1] - box.half_extents[1], TABLE_TOP_Z + 2 * box.half_extents[2]
+    # Distance from the box's top edge to the axis (through (cy, cz) along (sin, cos)) = radius + gap.
+    cy = edge_y - (model.radius + 0.001 + (edge_z - cz) * np.sin(tilt)) / np.cos(tilt)
+    rot = rotation_about_axis(X, -tilt)
+    assert np.allclose(rot[:, 2], [0.0, np.sin(tilt), np.cos(tilt)])
+    return SceneObject(name, matrix_to_pose(make_transform(rot, np.array([box_xy[0], cy, cz]))))
+
+
+def test_leaning_pair_both_identified_and_posed():
+    scene = Scene([
+        _obj("mofang", (0.68, 0.0)),
+        _leaning_cylinder("leshi", (0.68, 0.0), "mofang", np.radians(28.0)),
+    ])
+    result, _ = _run(scene)
+    _check(result, scene)
+
+
+def test_stacked_and_touching_objects():
+    dz = TABLE_TOP_Z + 0.03  # dingshuji lying flat, 6 cm high
+    scene = Scene([
+        _obj("dingshuji", (0.62, -0.02), rotation_about_axis(Z, 0.2), z=dz),
+        SceneObject("mofang", matrix_to_pose(make_transform(rotation_about_axis(Z, 0.7),
+                                                           np.array([0.62, -0.02, dz + 0.06])))),
+        _obj("binggan", (0.62, 0.09)),  # touches the long box's side
+    ])
+    result, _ = _run(scene)
+    _check(result, scene)
+
+
+def test_unknown_objects_are_reported_as_unknown_not_as_catalogue_objects():
+    scene = Scene([_obj("wangwang", (0.55, -0.1))])
+    sphere_c = np.array([0.70, 0.05, TABLE_TOP_Z + 0.045])
+    odd_box_c = np.array([0.60, 0.10, TABLE_TOP_Z + 0.02])
+    extra = [sphere_mesh(sphere_c, 0.045), box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))]
+    result, _ = _run(scene, extra)
+    assert [o.name for o in result.objects] == ["wangwang"]
+    _check(result, scene)
+    centres = np.array([u.centre for u in result.unknown])
+    assert len(result.unknown) == 2
+    for c in (sphere_c, odd_box_c):
+        assert np.min(np.linalg.norm(centres[:, :2] - c[:2], axis=1)) < 0.02
+    for u in result.unknown:
+        assert u.n_points >= PerceptionParams().unknown_min_points
+        assert u.centre[2] - u.half_extents[2] == pytest.approx(TABLE_TOP_Z, abs=0.003)  # reaches the table
+    scene_out = result.to_scene()
+    assert scene_out.names == ["wangwang"] and len(scene_out.unknown) == 2
+
+
+@pytest.mark.parametrize("cloud", [np.zeros((0, 3)), [], np.full((10, 3), np.nan)])
+def test_empty_cloud_gives_a_warning_not_an_exception(cloud):
+    result = estimate_objects(cloud, CAT)
+    assert result.objects == [] and result.unknown == []
+    assert result.warnings and ("empty" in result.warnings[0] or "too few" in result.warnings[0])
+
+
+def test_no_table_and_too_few_points_are_warnings():
+    scene = Scene([_obj("mofang", (0.65, 0.0))])
+    cloud = render_scene(scene, CAT, NOISY, include_table=False)
+    result = estimate_objects(cloud.points_world, CAT, camera_position=cloud.camera_position)
+    assert result.objects == [] and "no table" in result.warnings[0]
+    lenient = PerceptionParams(require_table=False)
+    result = estimate_objects(cloud.points_world, CAT, lenient, camera_position=cloud.camera_position)
+    assert [o.name for o in result.objects] == ["mofang"] and "nominal" in result.warnings[0]
+    few = estimate_objects(np.array([[0.65, 0.0, 0.05]] * 10), CAT)
+    assert "too few" in few.warnings[0]
+
+
+def test_empty_table_gives_no_objects_and_no_warning():
+    cloud = render_scene(Scene(), CAT, NOISY)
+    result = estimate_objects(cloud.points_world, CAT, camera_position=cloud.camera_position)
+    assert result.objects == [] and result.unknown == [] and result.warnings == []
+
+
+def test_bad_cloud_shape_raises_value_error():
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        estimate_objects(np.zeros((5, 4)), CAT)
+
+
+def test_same_seed_same_result():
+    scene = Scene([_obj("weiquan", (0.6, 0.05), _lying(0.2)), _obj("mofang", (0.7, -0.05))])
+    cloud = render_scene(scene, CAT, NOISY, seed=3)
+    a = estimate_objects(cloud.points_world, CAT, seed=5, camera_position=cloud.camera_position)
+    b = estimate_objects(cloud.points_world, CAT, seed=5, camera_position=cloud.camera_position)
+    assert [o.name for o in a.objects] == [o.name for o in b.objects]
+    diff = max(np.abs(x.pose - y.pose).max() for x, y in zip(a.objects, b.objects, strict=True))
+    assert diff < 1e-6, diff
