@@ -29,6 +29,7 @@ from od_grasp_planner.object_catalogue import Catalogue
 from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.ray_casting import first_hit_box, first_hit_cylinder, points_in_box, points_in_cylinder
 from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.transforms import quaternion_to_matrix
 
 TEST_POINT_OFFSET_M = 0.03
 OD_BASE = 0.01
@@ -50,8 +51,10 @@ RAY_DIRECTIONS_TIP = ray_directions_tip()
 # Ray parameters are computed in single precision (about 1e-7 relative, well below a micrometre
 # here): twice as fast as double, and OD = 0.01 ** d changes by under 1e-6 of itself.
 _RAY_DTYPE = np.float32
-_RAYS_T = np.ascontiguousarray(RAY_DIRECTIONS_TIP.T, dtype=_RAY_DTYPE)  # (3, 75)
+# The hot path skips the two repeated 360-degree rays: the minimum over the rays is the same.
+_RAYS_T = np.ascontiguousarray(np.unique(RAY_DIRECTIONS_TIP.round(12), axis=0).T, dtype=_RAY_DTYPE)  # (3, 73)
 _MAX_CONE_RAD = np.deg2rad(max(CONE_ANGLES_DEG))
+_SIN_CONE, _COS_CONE = np.sin(_MAX_CONE_RAD), np.cos(_MAX_CONE_RAD)
 _SPHERES = 3  # culling balls per obstacle
 
 
@@ -90,11 +93,11 @@ class _Obstacles:
 def _obstacles(scene: Scene, catalogue: Catalogue) -> _Obstacles:
     n = len(scene.objects)
     models = [catalogue.get(o.name) for o in scene.objects]
-    poses = [o.world_from_object for o in scene.objects]
+    poses = np.array([o.pose for o in scene.objects], dtype=float).reshape(-1, 7)
     unknown = list(scene.unknown)
     is_cyl = np.array([m.shape == "cylinder" for m in models] + [False] * len(unknown), dtype=bool)
-    rot = np.array([t[:3, :3] for t in poses] + [np.eye(3)] * len(unknown)).reshape(-1, 3, 3)
-    centre = np.array([t[:3, 3] for t in poses] + [np.asarray(c, dtype=float) for c, _ in unknown]).reshape(-1, 3)
+    rot = np.concatenate([quaternion_to_matrix(poses[:, 3:]), np.broadcast_to(np.eye(3), (len(unknown), 3, 3))])
+    centre = np.array([*poses[:, :3], *(np.asarray(c, dtype=float) for c, _ in unknown)]).reshape(-1, 3)
     half = np.array([m.half_extents for m in models] + [np.asarray(h, dtype=float) for _, h in unknown]).reshape(-1, 3)
     if np.any(half <= 0) or not np.all(np.isfinite(half)) or not np.all(np.isfinite(centre)):
         raise ValueError("obstacles must have finite centres and positive half extents")
@@ -123,8 +126,9 @@ def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np
     v = [centres[None, :, i] - apex[:, i : i + 1] for i in range(3)]  # 3 x (K, m S)
     dist = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     along = -(v[0] * approach[:, 0:1] + v[1] * approach[:, 1:2] + v[2] * approach[:, 2:3])
-    spread = np.minimum(_MAX_CONE_RAD + np.arcsin(np.minimum(1.0, radius / np.maximum(dist, 1e-12))), np.pi)
-    reach = (dist <= radius) | (along >= dist * np.cos(spread) - 1e-9)
+    x = np.minimum(1.0, radius / np.maximum(dist, 1e-12))  # sin of the ball's angular radius
+    cos_spread = _COS_CONE * np.sqrt(1.0 - x * x) - _SIN_CONE * x  # cos(A + asin x), A + asin x <= pi
+    reach = (dist <= radius) | (along >= dist * cos_spread - 1e-9)
     return reach.reshape(len(apex), m, n_s).any(axis=2)
 
 
@@ -133,7 +137,7 @@ def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.nd
     r_m_t = np.swapaxes(obs.rotation[m_idx], 1, 2)  # obstacle_from_world
     origin = np.matmul(r_m_t, (c_k[k_idx] - obs.centre[m_idx])[:, :, None])[:, :, 0]
     local_rot = np.matmul(r_m_t, rot_k[k_idx]).astype(_RAY_DTYPE)
-    dirs = np.matmul(local_rot, _RAYS_T)  # (P, 3, 75), obstacle frame
+    dirs = np.matmul(local_rot, _RAYS_T)  # (P, 3, 73), obstacle frame
     origin_ray = origin.astype(_RAY_DTYPE)
     half = obs.half[m_idx]
     cyl = obs.is_cylinder[m_idx]
@@ -205,6 +209,8 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
     np.add.at(sums, cand_obj, candidate_od)
     matrix = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1.0)[:, None], 0.0)
     totals = candidate_od.sum(axis=1)
-    updated = [_with_obstruction(c, float(t)) for c, t in zip(candidates, totals, strict=True)]
+    # Frozen records: a candidate whose T(P) is already recorded is reused as it is.
+    pairs = zip(candidates, totals.tolist(), strict=True)
+    updated = [c if c.obstruction == t else _with_obstruction(c, t) for c, t in pairs]
     no_candidates = [name for name, cnt in zip(names, counts, strict=True) if cnt == 0]
     return ObstructionReport(names, matrix, candidate_od, totals, updated, no_candidates)

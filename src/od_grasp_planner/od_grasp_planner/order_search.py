@@ -113,6 +113,21 @@ def _improve_by_swaps(square: np.ndarray, order: list[int]) -> list[int]:
     return order
 
 
+def _child_bounds(square: np.ndarray, pair_min: np.ndarray, idx: list[int]) -> tuple[list[float], list[float]]:
+    """For each i in the remaining set R = idx: the step cost row_R(i) and h(R without i)."""
+    sub = square[np.ix_(idx, idx)]
+    rows = sub.sum(axis=1)
+    if len(idx) == 1:
+        return rows.tolist(), [0.0]
+    pm_sub = pair_min[np.ix_(idx, idx)]
+    pm_rows = pm_sub.sum(axis=1)
+    # spare[k, c]: row_{R-c}(k) - pm_row_{R-c}(k), the first-pick excess of k once c is gone.
+    spare = (rows - pm_rows)[:, None] - (sub - pm_sub)
+    np.fill_diagonal(spare, np.inf)
+    h = spare.min(axis=0) + (pm_rows.sum() / 2 - pm_rows)
+    return rows.tolist(), h.tolist()
+
+
 def plan_order(matrix: np.ndarray, time_limit_s: float = 0.1) -> OrderResult:
     """Minimum-cost grasp order by best-first branch and bound; anytime past ``time_limit_s``.
 
@@ -138,48 +153,37 @@ def plan_order(matrix: np.ndarray, time_limit_s: float = 0.1) -> OrderResult:
     tol = _REL_EPS * (1.0 + np.abs(square).sum())
     counter = itertools.count()
     full = (1 << n) - 1
-    # Queue entries: (f, tie, g, remaining mask, prefix, row_R vector, pair-min row vector, PM(R)).
-    heap = [(0.0, next(counter), 0.0, full, (), square.sum(axis=1), pair_min.sum(axis=1), pair_min.sum() / 2)]
+    heap = [(0.0, next(counter), 0.0, full, ())]  # (f = g + h, tie, g, remaining-set bitmask, prefix)
     best_g = {full: 0.0}
     expanded = 0
     optimal = False
     while heap:
-        f, _, g, mask, prefix, rows, pm_rows, pm = heapq.heappop(heap)
+        f, _, g, mask, prefix = heapq.heappop(heap)
         if f >= best - tol:
             optimal = True  # every open node is at least as costly as the incumbent
             break
         if g > best_g.get(mask, np.inf):
-            continue
+            continue  # a cheaper prefix with the same remaining set was queued later
         if mask == 0:
             best, best_order, optimal = g, list(prefix), True
             break
         if time.perf_counter() > deadline:
-            heapq.heappush(heap, (f, next(counter), g, mask, prefix, rows, pm_rows, pm))
+            heapq.heappush(heap, (f, next(counter), g, mask, prefix))
             break
         expanded += 1
         idx = [i for i in range(n) if mask >> i & 1]
-        child_rows = rows[None, :] - square[:, idx].T  # (c, n): row sums once idx[c] has gone
-        child_pm_rows = pm_rows[None, :] - pair_min[:, idx].T
-        child_pm = pm - pm_rows[idx]
-        child_g = g + rows[idx]
-        if len(idx) > 1:
-            spare = (child_rows - child_pm_rows)[:, idx]
-            np.fill_diagonal(spare, np.inf)
-            child_h = spare.min(axis=1) + child_pm
-        else:
-            child_h = np.zeros(1)
-        for c, i in enumerate(idx):
-            f_child = child_g[c] + child_h[c]
+        children = _child_bounds(square, pair_min, idx)
+        for i, step, h in zip(idx, *children, strict=True):
+            child_g = g + step
             child_mask = mask & ~(1 << i)
-            if f_child >= best - tol or child_g[c] >= best_g.get(child_mask, np.inf):
+            if child_g + h >= best - tol or child_g >= best_g.get(child_mask, np.inf):
                 continue
-            best_g[child_mask] = child_g[c]
-            heapq.heappush(heap, (f_child, next(counter), child_g[c], child_mask, prefix + (i,),
-                                  child_rows[c], child_pm_rows[c], child_pm[c]))
+            best_g[child_mask] = child_g
+            heapq.heappush(heap, (child_g + h, next(counter), child_g, child_mask, prefix + (i,)))
     if not heap and not optimal:
         optimal = True  # everything pruned against the incumbent
     if not optimal and heap:
-        f, _, g, mask, prefix, _, _, _ = heap[0]
+        f, _, g, mask, prefix = heap[0]
         optimal = best <= f + tol
         rest = [i for i in range(n) if mask >> i & 1]
         candidate = _improve_by_swaps(square, list(prefix) + _greedy(square, rest))
