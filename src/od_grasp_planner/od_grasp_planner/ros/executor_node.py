@@ -40,6 +40,28 @@ PARAMS = (
 )
 
 
+class _PickCounter:
+    """Deliveries so far, for max_picks (the loop polls should_cancel only between cycles, where
+    its feedback has not yet counted the last delivery): an object counts once it was carried
+    ("carry" stage) and the latest observation no longer shows it on the table, the loop's own
+    definition of delivered."""
+
+    def __init__(self) -> None:
+        self.reported, self.carried, self.on_table = 0, set(), set()
+
+    def stage(self, stage: str, name: str, picked_count: int) -> None:
+        self.reported = max(self.reported, picked_count)
+        if stage == "carry" and name:
+            self.carried.add(name)
+
+    def observed(self, scene):
+        self.on_table = set(scene.names)
+        return scene
+
+    def count(self) -> int:
+        return max(self.reported, len(self.carried - self.on_table))
+
+
 class ExecutorNode(Node):
     def __init__(self) -> None:
         super().__init__("executor_node")
@@ -72,13 +94,16 @@ class ExecutorNode(Node):
 
     def _run(self, goal_handle) -> ClearTable.Result:
         goal, result, p = goal_handle.request, ClearTable.Result(), self.params
-        picked = [0]
+        picks = _PickCounter()
 
         def stop() -> bool:
-            return goal_handle.is_cancel_requested or (goal.max_picks > 0 and picked[0] >= goal.max_picks)
+            return goal_handle.is_cancel_requested or (goal.max_picks > 0 and picks.count() >= goal.max_picks)
+
+        def observe():
+            return picks.observed(self.backend.observe())
 
         def feedback(stage: str, name: str, picked_count: int, cycle: int, message: str) -> None:
-            picked[0] = picked_count
+            picks.stage(stage, name, picked_count)
             goal_handle.publish_feedback(ClearTable.Feedback(stage=stage, object_name=name, picked_count=picked_count,
                                                              cycle=cycle, message=message))
 
@@ -96,7 +121,7 @@ class ExecutorNode(Node):
             planning_time_limit_s=p.planning_time_limit_s, seed=p.seed))
         loop = ClearTableParams(lift_m=p.lift_m, speed_fraction=p.speed_fraction)
         try:
-            run = clear_table(b.observe, b, self.planner, goal.method, loop, feedback, stop)
+            run = clear_table(observe, b, self.planner, goal.method, loop, feedback, stop)
         except (RobotUnavailable, ValueError) as exc:
             missing = b.missing()
             detail = f" (missing now: {', '.join(missing)})" if missing else ""
