@@ -10,11 +10,12 @@ import pybullet as p
 import pytest
 
 from od_grasp_planner import robot_description as rd
+from od_grasp_planner.clear_table import RobotBackend, fallen_objects
 from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.scene_files import Scene, SceneObject
 from od_grasp_planner.transforms import matrix_to_quaternion
 from od_grasp_sim.bullet_world import BulletWorld
-from od_grasp_sim.execution import BulletBackend, RobotBackend, check_lift, count_fallen
+from od_grasp_sim.execution import BulletBackend, check_lift
 
 UPRIGHT = [0.0, 0.0, 0.0, 1.0]
 
@@ -198,7 +199,7 @@ def _scene(**poses) -> Scene:
     return Scene([SceneObject(n, np.array([*xyz, *UPRIGHT], dtype=float)) for n, xyz in poses.items()])
 
 
-def test_count_fallen_rules():
+def test_fallen_rules():
     before = _scene(a=(0.6, 0.0, 0.05), b=(0.7, 0.1, 0.05), c=(0.65, -0.1, 0.10), d=(0.55, 0.0, 0.05),
                     e=(0.75, 0.0, 0.05), picked=(0.65, 0.0, 0.05))
     after = _scene(a=(0.605, 0.005, 0.049),  # small shift: stays
@@ -206,14 +207,14 @@ def test_count_fallen_rules():
                    c=(0.65, -0.1, 0.085),  # dropped 1.5 cm
                    d=(0.55, 0.0, 0.05),  # unchanged
                    picked=(0.3, 0.3, 0.3))  # the picked one never counts; e vanished
-    assert count_fallen(before, after, "picked") == ["b", "c", "e"]
+    assert fallen_objects(before, after, exclude="picked") == ["b", "c", "e"]
 
 
-def test_count_fallen_shift_and_region_edges():
+def test_fallen_shift_and_region_edges():
     before = _scene(a=(0.6, 0.0, 0.05), b=(0.6, 0.0, 0.05), c=(0.45, 0.0, 0.05))
     after = _scene(a=(0.71, 0.0, 0.05), b=(0.69, 0.0, 0.05), c=(0.45, 0.0, 0.05))
     # a moved 0.11 m in x; b 0.09 m (and stays in the region); c was outside the region already.
-    assert count_fallen(before, after, "none") == ["a"]
+    assert fallen_objects(before, after, exclude="none") == ["a"]
 
 
 def test_check_lift_requires_most_of_the_lift():

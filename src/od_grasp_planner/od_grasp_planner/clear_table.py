@@ -12,9 +12,9 @@ The robot is reached only through ``RobotBackend`` (joint state, trajectories, g
 same loop drives the in-process pybullet backend and the ROS action clients of the executor node.
 
 Fallen-object rule (per the authors' evaluation): an object other than the one being picked is
-fallen when, between two observations, it left the table region (x outside 0.5..0.8 m or
-|y| > 0.15 m, or no longer seen on the table), dropped more than 1 cm in z, or moved more than
-0.10 m in x or y.
+fallen when, between two observations, it is no longer seen on the table, left the table region
+(inside x 0.5..0.8 m, |y| <= 0.15 m before and outside it after), dropped more than 1 cm in z,
+or moved more than 0.10 m in x or y.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -59,6 +59,7 @@ class GripperResult:
     stalled: bool = False
 
 
+@runtime_checkable
 class RobotBackend(Protocol):
     """What the loop needs from a robot (simulated or real)."""
 
@@ -118,6 +119,10 @@ class ClearTableResult:
     plans: list[TablePlan] = field(default_factory=list, repr=False)
 
 
+def _in_fallen_region(pose: np.ndarray) -> bool:
+    return FALLEN_X_RANGE[0] <= pose[0] <= FALLEN_X_RANGE[1] and abs(pose[1]) <= FALLEN_Y_LIMIT
+
+
 def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> list[str]:
     """Objects of ``before`` (other than ``exclude``) that fell by the rule in the module docstring."""
     seen_after = {o.name: o.pose for o in after.objects}
@@ -129,9 +134,8 @@ def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> l
         if pose is None:
             fallen.append(obj.name)
             continue
-        x, y, z = pose[:3]
-        left = not (FALLEN_X_RANGE[0] <= x <= FALLEN_X_RANGE[1]) or abs(y) > FALLEN_Y_LIMIT
-        dropped = obj.pose[2] - z > FALLEN_DROP_Z
+        left = _in_fallen_region(obj.pose) and not _in_fallen_region(pose)
+        dropped = obj.pose[2] - pose[2] > FALLEN_DROP_Z
         moved = np.max(np.abs(pose[:2] - obj.pose[:2])) > FALLEN_MOVE_XY
         if left or dropped or moved:
             fallen.append(obj.name)

@@ -7,20 +7,22 @@ point is later than t = 0, the arm moves there from its current position first (
 
 Gripper: each finger is position-controlled towards fully closed with a force limit (default 30 N)
 and a speed limit; closing ends when both fingers have not moved (|v| < stall velocity) for the
-stall time. The fingers keep squeezing afterwards, so a grasp is a friction grasp decided by
-physics. Carrying [ours]: after a verified lift the caller may ``discard_object`` (the object is
-taken out of the world, standing in for carrying it to the drop pose and releasing it there).
+stall time. The fingers keep squeezing afterwards (a friction grasp).
 
-Fallen objects (Zhao et al. 2021 rule): after a pick, every other object that left the table
-region (x outside 0.5..0.8 or |y| > 0.15), dropped more than 1 cm in z, or moved more than 0.10 m
-in x or y since the previous observation; an object that vanished from the table counts as fallen.
+Grasp fix (as the authors' Gazebo "grasp fix"): when the fingers stall with both pads on one
+object, a fixed constraint between the tool tip and that object is added, with its force limited
+to ``grasp_fix_max_force_n`` (default 20 N: twenty times the objects' weight, about what the pads'
+friction holds), so an object held down by others is not torn out. Opening the gripper removes
+it. Success is still decided by physics: the caller lifts and checks that the object rose.
+``grasp_fix_max_force_n = 0`` turns it off (pure friction grasp).
+
+This is the in-process implementation of ``od_grasp_planner.clear_table.RobotBackend``.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pybullet as p
@@ -29,10 +31,6 @@ from od_grasp_planner import robot_description as rd
 from od_grasp_planner.scene_files import Scene
 from od_grasp_sim.bullet_world import BulletWorld
 
-FALLEN_REGION_X = (0.5, 0.8)
-FALLEN_REGION_ABS_Y = 0.15
-FALLEN_DROP_Z_M = 0.01
-FALLEN_SHIFT_XY_M = 0.10
 DUPLICATE_POINT_RAD = 1e-9
 
 
@@ -87,39 +85,6 @@ class GraspCheck:
     rise_m: float
 
 
-@runtime_checkable
-class RobotBackend(Protocol):
-    """What the clear-table loop needs from a robot (simulated or real). Units: rad, m, s."""
-
-    def joint_positions(self) -> np.ndarray:
-        """(6,) current arm joint angles, radians."""
-        ...
-
-    def execute_trajectory(self, times: np.ndarray, positions: np.ndarray) -> ExecutionResult:
-        """Follow ``positions`` (K, 6) rad at ``times`` (K,) s from now; blocks until done."""
-        ...
-
-    def open_gripper(self, width_m: float = rd.MAX_OPENING_M) -> GripperResult:
-        """Open the pads to ``width_m`` metres apart."""
-        ...
-
-    def close_gripper(self, max_effort_n: float = 0.0) -> GripperResult:
-        """Close until the fingers stall (on an object) or close fully; ``max_effort_n`` 0 = default force."""
-        ...
-
-    def object_poses(self) -> Scene:
-        """Objects on the table, world frame (ground truth for a simulator)."""
-        ...
-
-    def held_object(self) -> str | None:
-        """Name of the object touching both fingers, or None when the hand holds nothing."""
-        ...
-
-    def discard_object(self, name: str) -> None:
-        """Take a held object away (carried off and released outside the workspace)."""
-        ...
-
-
 @dataclass(frozen=True)
 class BackendConfig:
     """BulletBackend parameters (N, m/s, rad, s)."""
@@ -135,6 +100,7 @@ class BackendConfig:
     max_tracking_error_rad: float = 0.25
     goal_timeout_s: float = 1.0
     velocity_margin: float = 1.05  # allowed ratio over the URDF maximum joint speed
+    grasp_fix_max_force_n: float = 20.0  # force limit of the grasp-fix constraint (0 = friction only)
 
 
 class BulletBackend:
@@ -155,6 +121,7 @@ class BulletBackend:
         self.robot = world.robot
         self.time_scale = float(time_scale)
         self.config = config
+        self._grasp_fix: int | None = None
 
     # --- time --------------------------------------------------------------------------------
     def _step(self) -> None:
@@ -257,6 +224,7 @@ class BulletBackend:
         """
         if not 0.0 <= width_m <= rd.MAX_OPENING_M + 1e-9:
             raise ValueError(f"gripper width must be within [0, {rd.MAX_OPENING_M}] m, got {width_m}")
+        self._release_grasp_fix()
         target = (rd.MAX_OPENING_M - width_m) / 2
         result = self._drive_fingers(np.array([target, target]), self.config.finger_force_n)
         if result.success and result.stalled:
@@ -273,7 +241,29 @@ class BulletBackend:
         if max_effort_n < 0:
             raise ValueError(f"max_effort_n must be >= 0 newtons, got {max_effort_n}")
         force = max_effort_n or self.config.finger_force_n
-        return self._drive_fingers(np.full(2, rd.FINGER_TRAVEL_M), force)
+        result = self._drive_fingers(np.full(2, rd.FINGER_TRAVEL_M), force)
+        if result.stalled and len(result.contacts) == 1 and self.config.grasp_fix_max_force_n > 0:
+            self._add_grasp_fix(result.contacts[0])
+        return result
+
+    def _add_grasp_fix(self, name: str) -> None:
+        """Fix object ``name`` to the tool tip where it is now (force-limited constraint)."""
+        client, body = self.world.client, self.world.object_body(name)
+        link = p.getLinkState(self.robot.body_id, self.robot.tool_tip_link, physicsClientId=client)
+        obj_pos, obj_orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
+        inv_pos, inv_orn = p.invertTransform(link[0], link[1])
+        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, obj_pos, obj_orn)
+        self._grasp_fix = p.createConstraint(
+            self.robot.body_id, self.robot.tool_tip_link, body, -1, p.JOINT_FIXED, (0, 0, 0),
+            parentFramePosition=rel_pos, childFramePosition=(0, 0, 0), parentFrameOrientation=rel_orn,
+            physicsClientId=client,
+        )
+        p.changeConstraint(self._grasp_fix, maxForce=self.config.grasp_fix_max_force_n, physicsClientId=client)
+
+    def _release_grasp_fix(self) -> None:
+        if self._grasp_fix is not None:
+            p.removeConstraint(self._grasp_fix, physicsClientId=self.world.client)
+            self._grasp_fix = None
 
     def _drive_fingers(self, targets: np.ndarray, force_n: float) -> GripperResult:
         cfg, dt = self.config, self.world.time_step
@@ -324,6 +314,7 @@ class BulletBackend:
 
     def discard_object(self, name: str) -> None:
         """Remove object ``name`` from the world (stands in for carrying and releasing it)."""
+        self._release_grasp_fix()
         self.world.remove_object(name)
 
 
@@ -338,43 +329,6 @@ def check_lift(
     if rise < min_fraction * lift_m:
         return GraspCheck(False, f"slipped: the object rose {rise:.3f} m of the {lift_m:.3f} m lift", rise)
     return GraspCheck(True, "", rise)
-
-
-def count_fallen(before: Scene, after: Scene, picked: str) -> list[str]:
-    """Names of objects (other than ``picked``) that fell between two observations.
-
-    Fallen: absent from ``after``; or left the table region (inside x 0.5..0.8, |y| <= 0.15 before,
-    outside after); or dropped more than 1 cm in z; or moved more than 0.10 m in x or in y.
-
-    Args:
-        before: the previous observation (world frame).
-        after: the observation after the pick.
-        picked: the object that was grasped (never counted).
-    Returns:
-        Fallen object names in ``before``'s order.
-    """
-    after_by_name = {o.name: o.pose for o in after.objects}
-    fallen = []
-    for obj in before.objects:
-        if obj.name == picked:
-            continue
-        now = after_by_name.get(obj.name)
-        if now is None or _left_region(obj.pose, now):
-            fallen.append(obj.name)
-            continue
-        dropped = obj.pose[2] - now[2] > FALLEN_DROP_Z_M
-        shifted = np.any(np.abs(now[:2] - obj.pose[:2]) > FALLEN_SHIFT_XY_M)
-        if dropped or shifted:
-            fallen.append(obj.name)
-    return fallen
-
-
-def _in_region(pose: np.ndarray) -> bool:
-    return FALLEN_REGION_X[0] <= pose[0] <= FALLEN_REGION_X[1] and abs(pose[1]) <= FALLEN_REGION_ABS_Y
-
-
-def _left_region(before: np.ndarray, after: np.ndarray) -> bool:
-    return _in_region(before) and not _in_region(after)
 
 
 def _check_trajectory(times: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
