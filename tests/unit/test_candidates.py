@@ -6,12 +6,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from od_grasp_planner.candidates import CandidateParams, select_candidates
+from od_grasp_planner.candidates import CandidateParams, _hits_table, select_candidates
 from od_grasp_planner.grasp_database import GraspDatabase
+from od_grasp_planner.grasp_stability import boxes_overlap
 from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.robot_description import gripper_boxes
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
-from od_grasp_planner.transforms import angle_between, make_transform, matrix_to_pose, rotation_about_axis
+from od_grasp_planner.transforms import (
+    angle_between,
+    make_transform,
+    matrix_to_pose,
+    quaternion_to_matrix,
+    rotation_about_axis,
+)
 
 SCENES = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "zhao2021"
 TABLE_TOP = 0.02
@@ -73,6 +80,24 @@ def test_no_candidate_reaches_into_the_table(catalogue, database):
             over_table = (np.abs(pts[:, 0] - 0.65) <= 0.25) & (np.abs(pts[:, 1]) <= 0.25)
             assert np.all(pts[over_table, 2] >= TABLE_TOP - 1e-9)
             assert pose[2, 3] >= TABLE_TOP + 0.005
+
+
+def test_table_test_matches_the_separating_axis_test_near_the_edges():
+    rng = np.random.default_rng(4)
+    k = 400
+    tips = np.tile(np.eye(4), (k, 1, 1))
+    q = rng.normal(size=(k, 4))
+    tips[:, :3, :3] = quaternion_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    tips[:, :3, 3] = np.column_stack([rng.uniform(0.3, 1.0, k), rng.uniform(-0.35, 0.35, k), rng.uniform(-0.1, 0.2, k)])
+    opening = rng.uniform(0.0, 0.14, k)
+    got = _hits_table(tips, opening, CandidateParams())
+    expected = np.zeros(k, dtype=bool)
+    for i in range(k):
+        for centre, half in gripper_boxes(opening[i]):
+            expected[i] |= bool(boxes_overlap(np.array([0.65, 0.0, 0.01]), np.eye(3), np.array([0.25, 0.25, 0.01]),
+                                              tips[i, :3, :3] @ centre + tips[i, :3, 3], tips[i, :3, :3], half))
+    assert np.array_equal(got, expected)
+    assert 50 < expected.sum() < k - 50
 
 
 def test_lower_side_of_a_leaning_can_is_dropped(catalogue, database):

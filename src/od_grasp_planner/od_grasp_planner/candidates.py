@@ -54,25 +54,31 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: CandidateParams) -> np.ndarray:
-    """(K,) bool: a gripper box at these tip frames overlaps the table box."""
-    k = len(opening)
+    """(K,) bool: a gripper box at these tip frames overlaps the table box.
+
+    A box whose z range meets the table slab and whose xy extent lies inside the table rectangle
+    overlaps it; one crossing the rectangle's edge gets the exact separating-axis test.
+    """
     half_table = np.array([*params.table_half_size_xy_m, params.table_thickness_m / 2])
     centre_table = np.array([*params.table_centre_xy_m, params.table_top_z_m - params.table_thickness_m / 2])
-    eye = np.broadcast_to(np.eye(3), (k, 3, 3))
     rot, pos = world_from_tip[:, :3, :3], world_from_tip[:, :3, 3]
-    hit = np.zeros(k, dtype=bool)
-    for local_c, half in gripper_boxes_batch(opening):
-        centres = np.matmul(rot, local_c[:, :, None])[:, :, 0] + pos
-        reach = np.abs(rot) @ half[0] if np.all(half == half[0]) else np.einsum("kij,kj->ki", np.abs(rot), half)
-        below_top = centres[:, 2] - reach[:, 2] <= params.table_top_z_m
-        above_bottom = centres[:, 2] + reach[:, 2] >= centre_table[2] - half_table[2]
-        inside_xy = np.all(np.abs(centres[:, :2] - centre_table[:2]) + reach[:, :2] <= half_table[:2], axis=1)
-        hit |= below_top & above_bottom & inside_xy  # the box's slab part lies over the table: overlap
-        low = np.flatnonzero(below_top & above_bottom & ~inside_xy & ~hit)  # near an edge: exact test
-        if len(low):
-            hit[low] |= boxes_overlap(np.broadcast_to(centre_table, (len(low), 3)), eye[: len(low)],
-                                      np.broadcast_to(half_table, (len(low), 3)), centres[low], rot[low], half[low])
-    return hit
+    boxes = gripper_boxes_batch(opening)
+    local = np.stack([c for c, _ in boxes])[..., None]  # (3, K, 3, 1): palm, fingers
+    halves = np.stack([h for _, h in boxes])[..., None]
+    centres = np.matmul(rot[None], local)[..., 0] + pos[None]  # (3, K, 3) world
+    reach = np.matmul(np.abs(rot)[None], halves)[..., 0]  # world half extents of each box
+    in_slab = (np.abs(centres[..., 2] - centre_table[2]) <= reach[..., 2] + half_table[2])
+    offset_xy = np.abs(centres[..., :2] - centre_table[:2])
+    inside_xy = np.all(offset_xy + reach[..., :2] <= half_table[:2], axis=-1)
+    near_xy = np.all(offset_xy <= reach[..., :2] + half_table[:2], axis=-1)
+    hit = in_slab & inside_xy
+    edge_b, edge_k = np.nonzero(in_slab & near_xy & ~inside_xy)
+    if len(edge_k):
+        n = len(edge_k)
+        table = (np.broadcast_to(centre_table, (n, 3)), np.broadcast_to(np.eye(3), (n, 3, 3)),
+                 np.broadcast_to(half_table, (n, 3)))
+        hit[edge_b, edge_k] = boxes_overlap(*table, centres[edge_b, edge_k], rot[edge_k], halves[edge_b, edge_k, :, 0])
+    return hit.any(axis=0)
 
 
 def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from_grasp: np.ndarray,
@@ -108,8 +114,8 @@ def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from
     if len(idx):
         world_from_pre = world_from_grasp[idx].copy()
         world_from_pre[:, :3, 3] = pre_pos[idx]
-        blocked = _hits_table(world_from_grasp[idx], opening[idx], params)
-        blocked |= _hits_table(world_from_pre, opening[idx], params)
+        both = np.concatenate([world_from_grasp[idx], world_from_pre])
+        blocked = _hits_table(both, np.concatenate([opening[idx], opening[idx]]), params).reshape(2, -1).any(axis=0)
         keep[idx[blocked]] = False
     score = 1.0 - np.linalg.norm(pre_pos - np.asarray(params.score_reference_m), axis=1) + np.cos(bearing_angle)
     return keep, score
@@ -141,10 +147,10 @@ def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabas
         world_from_grasp = np.matmul(world_from_object, grasps.object_from_grasp)
         model = catalogue.get(obj.name)
         keep, score = candidate_mask(model, world_from_object, world_from_grasp, grasps.opening_m, params)
-        for k in np.flatnonzero(keep):
-            out.append(GraspCandidate(
-                object_name=obj.name, grasp_id=int(k), world_from_grasp=world_from_grasp[k],
-                opening_m=float(grasps.opening_m[k]), roll_rad=float(grasps.roll_rad[k]),
-                quality=float(grasps.quality[k]), score=float(score[k]), approach_distance_m=params.approach_distance_m,
-            ))
+        kept = np.flatnonzero(keep)
+        columns = (grasps.opening_m[kept].tolist(), grasps.roll_rad[kept].tolist(), grasps.quality[kept].tolist(),
+                   score[kept].tolist())
+        for k, opening, roll, quality, s in zip(kept.tolist(), *columns, strict=True):
+            out.append(GraspCandidate(obj.name, k, world_from_grasp[k], opening, roll, quality, s, 0.0,
+                                      params.approach_distance_m))
     return out

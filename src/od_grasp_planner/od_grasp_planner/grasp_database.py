@@ -47,6 +47,8 @@ LOG = logging.getLogger(__name__)
 GENERATOR_VERSION = 2
 APPROACH_CLASSES = ("side", "top", "tilted")
 _CLASS_TOLERANCE_RAD = np.deg2rad(10.0)
+_GRIPPER_CLOSED = rd.gripper_boxes(0.0)
+_GRIPPER_OPEN = rd.gripper_boxes(rd.MAX_OPENING_M)
 
 
 class UnknownObjectError(KeyError, ValueError):
@@ -216,9 +218,8 @@ def gripper_boxes_batch(opening_m: np.ndarray) -> list[tuple[np.ndarray, np.ndar
     The inner pad faces sit at +/- opening / 2, so each box centre is affine in the opening.
     """
     w = np.clip(np.asarray(opening_m, dtype=float), 0.0, rd.MAX_OPENING_M)
-    closed, full = rd.gripper_boxes(0.0), rd.gripper_boxes(rd.MAX_OPENING_M)
     out = []
-    for (c0, h0), (c1, _) in zip(closed, full, strict=True):
+    for (c0, h0), (c1, _) in zip(_GRIPPER_CLOSED, _GRIPPER_OPEN, strict=True):
         centres = c0 + (c1 - c0) * (w / rd.MAX_OPENING_M)[:, None]
         out.append((centres, np.broadcast_to(h0, centres.shape)))
     return out
