@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 
@@ -186,27 +187,32 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
     if len(set(names)) != n:
         raise ValueError(f"scene object names must be unique for obstruction analysis, got {names}")
     index = {name: i for i, name in enumerate(names)}
-    missing = sorted({c.object_name for c in candidates} - set(index))
+    owners = list(map(attrgetter("object_name"), candidates))
+    missing = sorted(set(owners) - set(index))
     if missing:
         raise ValueError(f"candidates for objects not in the scene: {', '.join(missing)}")
     k = len(candidates)
     candidate_od = np.zeros((k, n + 1))
-    cand_obj = np.array([index[c.object_name] for c in candidates], dtype=int)
+    cand_obj = np.array(list(map(index.__getitem__, owners)), dtype=int)
     if k and n:
         obs = _obstacles(scene, catalogue)
-        world_from_grasp = np.array([c.world_from_grasp for c in candidates])
+        world_from_grasp = np.array(list(map(attrgetter("world_from_grasp"), candidates)))
         rot_k = world_from_grasp[:, :3, :3]
         a = rot_k[:, :, 0]
-        back = np.array([c.approach_distance_m for c in candidates]) - TEST_POINT_OFFSET_M
+        back = np.array(list(map(attrgetter("approach_distance_m"), candidates))) - TEST_POINT_OFFSET_M
         c_k = world_from_grasp[:, :3, 3] - back[:, None] * a
         near = _cone_reaches(obs, c_k, a) & (obs.column[None, :] != cand_obj[:, None])
         k_idx, m_idx = np.nonzero(near)
         if len(k_idx):
             od = _pair_od(obs, k_idx, m_idx, rot_k, c_k)
-            np.maximum.at(candidate_od, (k_idx, obs.column[m_idx]), od)
+            column = obs.column[m_idx]
+            known = column < n  # (candidate, scene object) pairs are unique
+            candidate_od[k_idx[known], column[known]] = od[known]
+            np.maximum.at(candidate_od[:, n], k_idx[~known], od[~known])  # max over unknown boxes
     counts = np.bincount(cand_obj, minlength=n).astype(float)
-    sums = np.zeros((n, n + 1))
-    np.add.at(sums, cand_obj, candidate_od)
+    sums = np.zeros((n, k))
+    sums[cand_obj, np.arange(k)] = 1.0
+    sums = sums @ candidate_od
     matrix = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1.0)[:, None], 0.0)
     totals = candidate_od.sum(axis=1)
     # Frozen records: a candidate whose T(P) is already recorded is reused as it is.
