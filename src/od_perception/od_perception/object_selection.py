@@ -135,13 +135,14 @@ class HypothesisScorer:
         self.accepted.append(Selected(name, world_from_object, ev))
         self.claimed[ev.local_index[ev.local_distance < self.params.explained_distance_m]] = True
 
-    def refine(self, name: str, world_from_object: np.ndarray) -> np.ndarray:
-        """ICP of the unclaimed observed points near the hypothesis onto the model."""
+    def refine(self, name: str, world_from_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ICP of the unclaimed observed points near the hypothesis onto the model: the refined
+        world_from_object and the indices of the observed points registered."""
         idx = self.local_points(name, world_from_object)
         idx = idx[~self.claimed[idx]]
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
-        near = self.models[name].distance((self.points[idx] - t) @ rot) < _ICP_SOURCE_DISTANCE_M
-        return refine_pose_icp(self.models[name], self.points[idx[near]], world_from_object, self.camera)
+        idx = idx[self.models[name].distance((self.points[idx] - t) @ rot) < _ICP_SOURCE_DISTANCE_M]
+        return refine_pose_icp(self.models[name], self.points[idx], world_from_object, self.camera), idx
 
 
 @dataclass
@@ -152,7 +153,8 @@ class _Candidate:
     rank_score: float
     inliers: np.ndarray
     refined: np.ndarray | None = None
-    refined_claims: int = -1
+    source: np.ndarray | None = None
+    source_claims: int = 0
 
 
 def _is_duplicate(model: ObjectModel, pose: np.ndarray, seen: list[np.ndarray]) -> bool:
@@ -172,10 +174,15 @@ def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, l
     return by_model
 
 
-def _refined(scorer: HypothesisScorer, c: _Candidate, claims: int) -> np.ndarray:
-    """The ICP-refined pose of a candidate, redone when others have claimed many of its points."""
-    if c.refined is None or claims - c.refined_claims > _REREFINE_FRACTION * max(len(c.inliers), 1):
-        c.refined, c.refined_claims = scorer.refine(c.hypothesis.name, c.hypothesis.world_from_object), claims
+def _refined(scorer: HypothesisScorer, c: _Candidate) -> np.ndarray:
+    """The ICP-refined pose of a candidate, redone when accepted objects have since claimed more
+    than ``_REREFINE_FRACTION`` of the points it was registered to."""
+    stale = c.source is not None and (
+        int(scorer.claimed[c.source].sum()) - c.source_claims > _REREFINE_FRACTION * max(len(c.source), 1)
+    )
+    if c.refined is None or stale:
+        c.refined, c.source = scorer.refine(c.hypothesis.name, c.hypothesis.world_from_object)
+        c.source_claims = int(scorer.claimed[c.source].sum())
     return c.refined
 
 
@@ -190,22 +197,26 @@ def _best_this_round(
     for name, candidates in by_model.items():
         for c in candidates:
             claims = int(scorer.claimed[c.inliers].sum())
-            pool.append((c.rank_score - claims, name, c, claims))
+            pool.append((c.rank_score - claims, name, c))
     pool.sort(key=lambda e: -e[0])
     seen: dict[str, list[np.ndarray]] = {name: [] for name in by_model}
     attempts: dict[str, int] = dict.fromkeys(by_model, 0)
     best: tuple[Evaluation, str, np.ndarray] | None = None
-    for estimate, name, c, claims in pool:
+    for estimate, name, c in pool:
         if estimate < p.min_inliers or (best is not None and estimate < _LAZY_RATIO * best[0].score):
             break
         if len(seen[name]) >= p.hypotheses_per_model or attempts[name] >= _MAX_ATTEMPTS_PER_K * p.hypotheses_per_model:
             continue
         attempts[name] += 1
-        pose = _refined(scorer, c, claims)
+        pose = _refined(scorer, c)
         if _is_duplicate(scorer.models[name].model, pose, seen[name]):
             continue
         seen[name].append(pose)
         ev = scorer.evaluate(name, pose)
+        # ICP can slide a partly seen object into a neighbour's points: keep the guess if it scores better.
+        initial = scorer.evaluate(name, c.hypothesis.world_from_object)
+        if initial.score > ev.score:
+            ev, pose = initial, c.hypothesis.world_from_object
         if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
             best = (ev, name, pose)
     return best

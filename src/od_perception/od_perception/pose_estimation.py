@@ -44,6 +44,8 @@ from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 
+_RESIDUAL_PASSES = 2  # re-segmentations of the unexplained points
+
 __all__ = ["PerceivedObject", "PerceptionParams", "PerceptionResult", "UnknownCluster", "estimate_objects"]
 
 
@@ -87,14 +89,40 @@ class PerceptionResult:
         )
 
 
-def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
-                      params: PerceptionParams) -> list[UnknownCluster]:
+def _unexplained(points: np.ndarray, scorer: HypothesisScorer, params: PerceptionParams) -> np.ndarray:
+    """Mask of the object points neither claimed by nor near any accepted object."""
     free = ~scorer.claimed
     for sel in scorer.accepted:
         t = sel.world_from_object
         d = scorer.models[sel.name].distance((points - t[:3, 3]) @ t[:3, :3])
         free &= d > params.explained_distance_m
-    rest = points[free]
+    return free
+
+
+def _explain_residual(points: np.ndarray, normals: np.ndarray, scorer: HypothesisScorer, catalogue: Catalogue,
+                      table: TablePlane, params: PerceptionParams, seed: int) -> bool:
+    """Segment what the accepted objects leave unexplained again (surfaces that were merged with
+    an accepted object's become separate) and select among the remaining models; True if any was added."""
+    free = _unexplained(points, scorer, params)
+    used = {s.name for s in scorer.accepted}
+    remaining = Catalogue([m for m in catalogue if m.name not in used])
+    if free.sum() < params.min_inliers or len(remaining) == 0:
+        return False
+    index = np.flatnonzero(free)
+    pts, nrm = points[index], normals[index]
+    _, variation = estimate_normals(pts, scorer.camera, params.normal_neighbours)
+    segments = smooth_segments(pts, nrm, variation, params.segment_radius_m, params.segment_max_angle_deg,
+                               params.segment_max_variation)
+    hypotheses = generate_hypotheses(pts, nrm, segments, remaining, table.normal, table.offset, params,
+                                     np.random.default_rng(seed + 1))
+    before = len(scorer.accepted)
+    select_objects(scorer, hypotheses)
+    return len(scorer.accepted) > before
+
+
+def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
+                      params: PerceptionParams) -> list[UnknownCluster]:
+    rest = points[_unexplained(points, scorer, params)]
     if len(rest) < params.unknown_min_points:
         return []
     labels = cluster_points(rest, params.unknown_cluster_eps_m, 5)
@@ -169,7 +197,11 @@ def estimate_objects(
     above = cropped[table.height(cropped) > -params.table_search_height_m]
     scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad), table,
                               model_clouds(catalogue, params.model_spacing_m), params)
-    selected: list[Selected] = select_objects(scorer, hypotheses)
+    select_objects(scorer, hypotheses)
+    for _ in range(_RESIDUAL_PASSES):
+        if not _explain_residual(objects, normals, scorer, catalogue, table, params, seed):
+            break
+    selected: list[Selected] = scorer.accepted
     for sel in selected:
         model = catalogue.get(sel.name)
         pose = matrix_to_pose(canonical_transform(model, sel.world_from_object))

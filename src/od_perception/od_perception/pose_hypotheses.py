@@ -346,9 +346,11 @@ def generate_hypotheses(
         surfaces: list[tuple[str, SegmentFit, np.ndarray]] = []
         if fit.plane_rms_m <= _PLANE_RMS_M:
             surfaces.append(("plane", fit, pts))
-        elif fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M:
+        # A small patch of a can's side is nearly flat too: a clearly better circle fit adds a cylinder.
+        if (fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M and fit.circle_rms_m < 0.5 * fit.plane_rms_m
+                and radius_range[0] <= fit.radius_m <= radius_range[1]):
             surfaces.append(("cylinder", fit, pts))
-        else:
+        if not surfaces:
             for kind, robust in (("cylinder", robust_cylinder_fit(pts, nrm, rng, radius_range)),
                                  ("plane", robust_plane_fit(pts, nrm, rng))):
                 if robust is not None and robust[1].sum() >= params.segment_min_points:
