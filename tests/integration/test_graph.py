@@ -103,3 +103,40 @@ def test_plan_is_latched_with_markers(graph, client_node):
     assert {"objects", "candidates", "chosen"} <= namespaces
     arrows = [m for m in markers[-1].markers if m.ns == "candidates"]
     assert arrows and all(m.type == Marker.ARROW and len(m.points) == 2 for m in arrows)
+
+
+def test_planning_through_the_service_matches_in_process(graph, client_node):
+    import numpy as np
+
+    from od_grasp_planner.pipeline import PlannerContext, plan_table
+    from od_grasp_planner.robot_description import HOME_JOINTS
+    from od_grasp_planner.ros.demo import reset_scene
+    from od_grasp_planner.ros.msg_conversions import msg_to_scene
+    from od_grasp_planner.ros.service_planner import ServicePlanner
+
+    reply = reset_scene(_client(client_node), 5, 4, graph=graph)
+    assert reply.success, reply.message
+    scene = msg_to_scene(reply.objects)
+    planner = ServicePlanner(client_node)
+    assert planner.available(10.0)
+    context = PlannerContext.create()
+
+    def same(remote, local):
+        assert remote.success == local.success and remote.order == local.order, (remote.reason, local.reason)
+        if local.success:
+            assert (remote.candidate.object_name, remote.candidate.grasp_id) == \
+                (local.candidate.object_name, local.candidate.grasp_id)
+            np.testing.assert_allclose(remote.path_to_pregrasp, local.path_to_pregrasp, atol=1e-9)
+            np.testing.assert_allclose(remote.approach_path, local.approach_path, atol=1e-9)
+            np.testing.assert_allclose(remote.candidate.world_from_grasp, local.candidate.world_from_grasp, atol=1e-9)
+        if local.matrix is not None:
+            np.testing.assert_allclose(remote.matrix, local.matrix, atol=1e-12)
+
+    for method in ("od", "gr"):
+        same(planner(scene, method, HOME_JOINTS), plan_table(scene, method, HOME_JOINTS, context))
+    first = plan_table(scene, "od", HOME_JOINTS, context)
+    assert first.success
+    excluded = {(first.candidate.object_name, first.candidate.grasp_id)}
+    remote = planner(scene, "od", HOME_JOINTS, excluded_grasps=excluded)
+    same(remote, plan_table(scene, "od", HOME_JOINTS, context, excluded_grasps=excluded))
+    assert (remote.candidate.object_name, remote.candidate.grasp_id) not in excluded

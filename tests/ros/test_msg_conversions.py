@@ -185,3 +185,28 @@ def test_plan_to_msg():
     failed = SimpleNamespace(**{**plan.__dict__, **changes})
     msg = mc.plan_to_msg(failed)
     assert not msg.success and msg.message == "nothing reachable" and not msg.grasps and msg.order_cost == 0.0
+
+
+def test_plan_round_trip_through_the_message():
+    grasp = pose_to_matrix(np.array([0.65, 0.0, 0.1, 0, 0.7071068, 0, 0.7071068]))
+    candidate = GraspCandidate("leshi", 7, grasp, 0.08, roll_rad=0.3, score=0.9, obstruction=0.25)
+    path = np.array([rd.HOME_JOINTS, rd.HOME_JOINTS + 0.02, rd.HOME_JOINTS + 0.05])
+    approach = np.array([path[-1], path[-1] + 0.01])
+    plan = SimpleNamespace(
+        method="od", success=True, reason="grasp leshi", names=["leshi", "box"],
+        matrix=np.array([[0, 0.25, 0], [0, 0, 0.1]]), order=["leshi", "box"], order_cost=0.25, order_optimal=False,
+        candidate=candidate, q_pregrasp=path[-1],
+        q_grasp=approach[-1], path_to_pregrasp=path, approach_path=approach, trials=3, num_candidates=12,
+        timings_s={"candidates": 0.1, "obstruction": 0.2, "order": 0.01, "configuration": 0.3, "total": 0.61},
+    )
+    back = mc.msg_to_plan(mc.plan_to_msg(plan))
+    assert (back.method, back.success, back.reason, back.order, back.names) == ("od", True, "grasp leshi",
+                                                                              plan.order, plan.names)
+    assert (back.candidate.object_name, back.candidate.grasp_id) == ("leshi", 7)
+    assert (back.trials, back.num_candidates) == (3, 12)
+    np.testing.assert_allclose(back.candidate.world_from_grasp, grasp, atol=1e-7)
+    np.testing.assert_allclose(back.matrix, plan.matrix)
+    np.testing.assert_allclose(back.path_to_pregrasp, path)
+    np.testing.assert_allclose(back.approach_path, approach)
+    np.testing.assert_allclose(back.q_grasp, approach[-1])
+    assert back.timings_s == pytest.approx(plan.timings_s)

@@ -10,3 +10,4 @@ executor_node:
     order_time_limit_s: 0.1       # branch-and-bound budget, s
     planning_time_limit_s: 1.0    # RRTConnect budget per trial, s
     seed: 0                       # OMPL seed
+    planning: service             # plan through /od/plan_clear_table (in process when absent) or in_process

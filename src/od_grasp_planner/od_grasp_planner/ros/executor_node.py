@@ -9,6 +9,7 @@ ends the goal with a message naming it, and the node keeps serving.
 
 from __future__ import annotations
 
+import inspect
 import threading
 import traceback
 
@@ -22,6 +23,7 @@ from od_grasp_planner.pipeline import METHODS, STAGES, PlannerContext, PlannerPa
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
+from od_grasp_planner.ros.service_planner import PlannerUnavailable, ServicePlanner
 from od_interfaces_py.action import ClearTable
 
 OBJECT_TOPICS = {"ground_truth": "/od/sim/ground_truth", "perception": "/od/objects"}
@@ -37,7 +39,11 @@ PARAMS = (
     ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
     ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
     ParamSpec("seed", 0, "OMPL seed", (0, 2**31 - 1)),
+    ParamSpec("planning", "service", "plan through planner_node's /od/plan_clear_table (service; in process when "
+              "the service is absent) or always in process (in_process)", choices=("service", "in_process")),
 )
+# The loop accepts a plan_table-compatible callable when the core offers the hook.
+PLANNER_HOOK = "planner" if "planner" in inspect.signature(clear_table).parameters else None
 
 
 class _PickCounter:
@@ -71,6 +77,9 @@ class ExecutorNode(Node):
         self._active = False  # a goal was accepted and has not ended
         group = ReentrantCallbackGroup()
         self.backend = RosRobotBackend(self, OBJECT_TOPICS[self.params.object_source], group)
+        self.service_planner = ServicePlanner(self, group)
+        if PLANNER_HOOK is None:
+            self.get_logger().warning("clear_table() takes no planner callable: planning in process")
         self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
                                     goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -120,9 +129,14 @@ class ExecutorNode(Node):
         self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
             planning_time_limit_s=p.planning_time_limit_s, seed=p.seed))
         loop = ClearTableParams(lift_m=p.lift_m, speed_fraction=p.speed_fraction)
+        hook = {}
+        if PLANNER_HOOK and p.planning == "service" and self.service_planner.available(min(2.0, p.server_wait_s)):
+            hook = {PLANNER_HOOK: self.service_planner}
+        how = "through /od/plan_clear_table" if hook else "in process"
+        feedback("observe", "", 0, 0, f"planning {how}")
         try:
-            run = clear_table(observe, b, self.planner, goal.method, loop, feedback, stop)
-        except (RobotUnavailable, ValueError) as exc:
+            run = clear_table(observe, b, self.planner, goal.method, loop, feedback, stop, **hook)
+        except (RobotUnavailable, PlannerUnavailable, ValueError) as exc:
             missing = b.missing()
             detail = f" (missing now: {', '.join(missing)})" if missing else ""
             return self._end(goal_handle, result, f"aborted: {exc}{detail}", "abort")

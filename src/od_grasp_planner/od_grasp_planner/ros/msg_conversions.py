@@ -352,3 +352,31 @@ def obstruction_from_msg(msg: GraspPlan) -> tuple[list[str], list[str], np.ndarr
     if values.size != len(rows) * len(cols):
         raise ValueError(f"obstruction matrix has {values.size} values for {len(rows)} x {len(cols)}")
     return rows, cols, values.reshape(len(rows), len(cols))
+
+
+def msg_to_plan(msg: GraspPlan, reason: str | None = None):
+    """pipeline.TablePlan from a GraspPlan (the first grasp becomes the candidate; paths keep their
+    positions, the loop re-times them). ``reason`` overrides the message's text."""
+    from od_grasp_planner.pipeline import STAGES, TablePlan
+    from od_grasp_planner.plan_types import GraspCandidate
+    from od_grasp_planner.transforms import pose_to_matrix
+
+    rows, _, matrix = obstruction_from_msg(msg)
+    plan = TablePlan(method=msg.method, success=bool(msg.success), reason=msg.message if reason is None else reason,
+                     names=rows, matrix=matrix if rows else None, order=list(msg.order),
+                     order_cost=float(msg.order_cost), order_optimal=bool(msg.order_optimal),
+                     trials=int(msg.trials), num_candidates=int(msg.num_candidates),
+                     timings_s={k: float(getattr(msg.timings, k)) for k in STAGES})
+    if msg.grasps:
+        g = msg.grasps[0]
+        plan.candidate = GraspCandidate(
+            g.object_name, int(g.grasp_id), pose_to_matrix(msg_to_pose(g.tip_pose, "grasp tip pose")),
+            float(g.opening), roll_rad=float(g.roll), score=float(g.score), obstruction=float(g.obstruction),
+            approach_distance_m=float(g.approach_distance))
+        plan.q_pregrasp = np.asarray(g.joint_goal, dtype=float) if len(g.joint_goal) else None
+        plan.q_grasp = np.asarray(g.grasp_joints, dtype=float) if len(g.grasp_joints) else None
+    for field, attr in (("pregrasp_trajectory", "path_to_pregrasp"), ("approach_trajectory", "approach_path")):
+        trajectory = getattr(msg, field)
+        if trajectory.points:
+            setattr(plan, attr, msg_to_trajectory(trajectory)[1])
+    return plan

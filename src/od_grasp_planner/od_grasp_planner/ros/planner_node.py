@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 
+import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -45,6 +46,13 @@ PARAMS = (
 )
 
 
+def _parse_grasp(text: str) -> tuple[str, int]:
+    name, _, gid = text.rpartition("/")
+    if not name or not gid.isdigit():
+        raise ValueError(f"excluded grasp {text!r} is not 'object_name/grasp_id'")
+    return name, int(gid)
+
+
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
@@ -68,24 +76,34 @@ class PlannerNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         self._joints = (msg, time.monotonic())
 
-    def _inputs(self):
-        """(scene, start joints), or raise ValueError saying what is missing, stale or invalid."""
+    def _inputs(self, request: PlanClearTable.Request):
+        """(scene, start joints, excluded grasps), or ValueError saying what is missing, stale or invalid."""
         p = self.params
-        if self._objects is None:
+        excluded = {_parse_grasp(g) for g in request.excluded_grasps}
+        if request.use_given_objects:
+            objects, t_obj = request.objects, time.monotonic()
+        elif self._objects is None:
             raise ValueError(f"no objects received yet on {OBJECT_TOPICS[p.object_source]}")
-        if self._joints is None:
-            raise ValueError("no /joint_states received yet (is the robot driver or sim_node running?)")
-        (objects, t_obj), (joints, t_joint) = self._objects, self._joints
-        now = time.monotonic()
-        if p.max_joint_state_age_s > 0 and now - t_joint > p.max_joint_state_age_s:
-            raise ValueError(f"joint state is stale: last /joint_states {now - t_joint:.1f} s ago "
-                             f"(limit {p.max_joint_state_age_s} s)")
-        if p.max_objects_age_s > 0 and now - t_obj > p.max_objects_age_s:
-            raise ValueError(f"objects are stale: last message {now - t_obj:.1f} s ago (limit {p.max_objects_age_s} s)")
+        else:
+            objects, t_obj = self._objects
         scene = mc.msg_to_scene(objects, self.planner.catalogue)
         if not scene.objects:
             raise ValueError("the table is empty: no objects to plan for")
-        return scene, mc.arm_positions_from_joint_state(joints)
+        now = time.monotonic()
+        if p.max_objects_age_s > 0 and now - t_obj > p.max_objects_age_s:
+            raise ValueError(f"objects are stale: last message {now - t_obj:.1f} s ago (limit {p.max_objects_age_s} s)")
+        if len(request.start_joints):
+            start_q = np.asarray(request.start_joints, dtype=float)
+            if start_q.shape != (6,) or not np.all(np.isfinite(start_q)):
+                raise ValueError(f"start_joints must be 6 finite numbers (radians), got {list(request.start_joints)}")
+            return scene, start_q, excluded
+        if self._joints is None:
+            raise ValueError("no /joint_states received yet (is the robot driver or sim_node running?)")
+        joints, t_joint = self._joints
+        if p.max_joint_state_age_s > 0 and now - t_joint > p.max_joint_state_age_s:
+            raise ValueError(f"joint state is stale: last /joint_states {now - t_joint:.1f} s ago "
+                             f"(limit {p.max_joint_state_age_s} s)")
+        return scene, mc.arm_positions_from_joint_state(joints), excluded
 
     def _plan(self, request: PlanClearTable.Request, response: PlanClearTable.Response) -> PlanClearTable.Response:
         stamp = self.get_clock().now().to_msg()
@@ -94,12 +112,12 @@ class PlannerNode(Node):
             response.message = f"unknown method {request.method!r}; expected one of {', '.join(METHODS)}"
             return response
         try:
-            scene, start_q = self._inputs()
+            scene, start_q, excluded = self._inputs(request)
             with self._lock:
                 p = self.params
                 self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
                     planning_time_limit_s=p.planning_time_limit_s, seed=p.seed, max_trials=p.max_trials))
-                plan = plan_table(scene, request.method, start_q, self.planner)
+                plan = plan_table(scene, request.method, start_q, self.planner, excluded_grasps=excluded)
         except ValueError as exc:
             response.message = f"cannot plan: {exc}"
             self.get_logger().warning(response.message)
