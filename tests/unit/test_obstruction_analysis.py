@@ -138,6 +138,17 @@ def test_culling_changes_no_value(catalogue, database, monkeypatch):
         assert np.count_nonzero(full.candidate_od) > 0
 
 
+def test_shared_ray_casts_do_not_change_values(catalogue, database):
+    # Roll variants next to each other share one cast; shuffled, every candidate is cast alone.
+    scene = random_pile(catalogue, np.random.default_rng(9))
+    cands = select_candidates(scene, catalogue, database)
+    perm = np.random.default_rng(1).permutation(len(cands))
+    adjacent = analyse_obstruction(scene, catalogue, cands)
+    shuffled = analyse_obstruction(scene, catalogue, [cands[i] for i in perm])
+    assert np.allclose(adjacent.candidate_od[perm], shuffled.candidate_od, rtol=1e-6, atol=1e-9)
+    assert np.allclose(adjacent.matrix, shuffled.matrix)
+
+
 # --- OD on constructed candidates -------------------------------------------------------------------
 
 

@@ -1,7 +1,8 @@
 """Timing of the OD planning core: candidates, obstruction analysis and exact order search.
 
 Run ``python -m od_grasp_planner.core_benchmark`` (``--help`` for options). Prints, per setting,
-the median and 90th percentile wall-clock time per call (ms) of select_candidates and
+the median, 90th percentile and maximum wall-clock time per call (ms), and the median process CPU
+time per call (less sensitive to other load on the machine), of select_candidates and
 analyse_obstruction on: the published 4-object scenes (if ../shared is next to the repository, or
 ``--scenes DIR``), random 6-object piles of the six catalogue objects, and random 20-object piles
 (catalogue objects copied under new names); then exact order planning on the 6-object matrices
@@ -73,19 +74,21 @@ def random_pile(catalogue: Catalogue, rng: np.random.Generator, spread_xy_m: flo
     return Scene(objects)
 
 
-def _time_call(fn, repeats: int) -> float:
+def _time_call(fn, repeats: int) -> tuple[float, float]:
+    """(wall-clock ms, process CPU ms) per call, after one warm-up call."""
     fn()
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for _ in range(repeats):
         fn()
-    return (time.perf_counter() - start) / repeats * 1e3
+    return (time.perf_counter() - start) / repeats * 1e3, (time.process_time() - start_cpu) / repeats * 1e3
 
 
-def _summary(label: str, values: list[float], extra: str = "") -> str:
-    values = sorted(values)
-    p90 = values[min(len(values) - 1, int(0.9 * len(values)))]
-    median = statistics.median(values)
-    return f"{label:<44} median {median:7.3f} ms   p90 {p90:7.3f} ms   max {values[-1]:7.3f} ms  {extra}"
+def _summary(label: str, times: list[tuple[float, float]], extra: str = "") -> str:
+    wall = sorted(t[0] for t in times)
+    p90 = wall[min(len(wall) - 1, int(0.9 * len(wall)))]
+    cpu = statistics.median(t[1] for t in times)
+    return (f"{label:<40} median {statistics.median(wall):7.3f} ms  p90 {p90:7.3f} ms  max {wall[-1]:7.3f} ms"
+            f"  (CPU median {cpu:7.3f} ms)  {extra}")
 
 
 def bench_scenes(label: str, scenes: list[Scene], catalogue: Catalogue, database: GraspDatabase, repeats: int):

@@ -44,7 +44,7 @@ from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.resources import package_data_path
 
 LOG = logging.getLogger(__name__)
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 APPROACH_CLASSES = ("side", "top", "tilted")
 _CLASS_TOLERANCE_RAD = np.deg2rad(10.0)
 _GRIPPER_CLOSED = rd.gripper_boxes(0.0)
@@ -249,11 +249,13 @@ def generate_grasps(model: ObjectModel, params: GraspDatabaseParams | None = Non
     rolls = np.deg2rad(np.arange(0.0, 180.0 - 1e-9, params.roll_step_deg))
     rot = grasp_rotations(approach, rolls)  # (D, R, 3, 3)
     depths = np.asarray(params.depths_m)
-    n_c, n_d, n_r, n_e = len(centres), len(approach), len(rolls), len(depths)
-    rot_k = np.broadcast_to(rot[None, :, :, None], (n_c, n_d, n_r, n_e, 3, 3)).reshape(-1, 3, 3)
-    pos_k = (centres[:, None, None, None, :] - depths[None, None, None, :, None] * approach[None, :, None, None, :])
-    pos_k = np.broadcast_to(pos_k, (n_c, n_d, n_r, n_e, 3)).reshape(-1, 3)
-    roll_k = np.broadcast_to(rolls[None, None, :, None], (n_c, n_d, n_r, n_e)).ravel()
+    # Hypothesis order: centre, direction, depth, roll (innermost): the roll variants of one tip
+    # position and approach stay adjacent, which obstruction analysis uses to share ray casts.
+    n_c, n_d, n_e, n_r = len(centres), len(approach), len(depths), len(rolls)
+    rot_k = np.broadcast_to(rot[None, :, None, :], (n_c, n_d, n_e, n_r, 3, 3)).reshape(-1, 3, 3)
+    pos_k = (centres[:, None, None, None, :] - depths[None, None, :, None, None] * approach[None, :, None, None, :])
+    pos_k = np.broadcast_to(pos_k, (n_c, n_d, n_e, n_r, 3)).reshape(-1, 3)
+    roll_k = np.broadcast_to(rolls[None, None, None, :], (n_c, n_d, n_e, n_r)).ravel()
     closing = rot_k[:, :, 1]
     opening = 2.0 * (support_half_width(model, closing) + np.abs(np.sum(pos_k * closing, axis=1))) + params.clearance_m
     keep = opening <= rd.MAX_OPENING_M

@@ -6,7 +6,8 @@ position p (world, metres), and an obstacle j (another scene object; the table i
 - if c lies inside j: ``OD(P, j) = 1``;
 - else 75 rays leave c: the axis -a, and two cones at 10 and 20 degrees about -a, each sampled at
   azimuths 0, 10, ..., 360 degrees (37 rays per cone; 0 and 360 coincide, as in the reference, so
-  1 + 37 + 37 = 75); ``d`` = the smallest distance along any ray to j's surface (exact
+  1 + 37 + 37 = 75; azimuth 0 along normalize(a x z_world), so the rays depend on the approach
+  only, not on the roll); ``d`` = the smallest distance along any ray to j's surface (exact
   ray-primitive intersection, ray_casting); ``OD(P, j) = OD_BASE ** d`` with OD_BASE = 0.01 and d
   in metres (1 at contact, 0.63 at 10 cm), 0 when no ray hits.
 Unknown obstacles (Scene.unknown, world axis-aligned boxes) form one extra column n: the maximum
@@ -14,8 +15,10 @@ OD over those boxes. Obstruction matrix ``M[i][j]`` = mean over i's candidates o
 (``M[i][i] = 0``; a row of zeros for an object without candidates). Total obstruction of a
 candidate ``T(P) = sum_j OD(P, j)`` over the n + 1 columns.
 
-Vectorised: (candidate, obstacle) pairs whose bounding sphere misses the 20-degree ray cone are
-culled; the rest are intersected as pairs x 75 rays in one array operation per primitive type.
+Vectorised: (candidate, obstacle) pairs whose covering balls all miss the 20-degree ray cone are
+culled (exact ball-cone test, so no hit is lost); the rest are intersected as pairs x rays in one
+array operation per primitive type. Adjacent candidates with the same object, test point and
+approach (roll variants) share one cast.
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ CONE_AZIMUTH_STEP_DEG = 10.0
 
 
 def ray_directions_tip() -> np.ndarray:
-    """(75, 3) unit ray directions in the tip frame (x = approach): -x, then the 10 and 20 degree cones."""
+    """(75, 3) unit ray directions in a candidate's cone frame (x = approach; see cone_frames):
+    -x, then the 10 and 20 degree cones."""
     dirs = [np.array([[-1.0, 0.0, 0.0]])]
     az = np.deg2rad(np.arange(0.0, 360.0 + 1e-9, CONE_AZIMUTH_STEP_DEG))
     for cone in np.deg2rad(CONE_ANGLES_DEG):
@@ -113,6 +117,17 @@ def _obstacles(scene: Scene, catalogue: Catalogue) -> _Obstacles:
     axis_world = rot[np.arange(len(half)), :, axis]  # (m, 3)
     spheres = centre[:, None, :] + offsets[None, :, None] * (long_half[:, None] * axis_world)[:, None, :]
     return _Obstacles(is_cyl, rot, centre, half, column, spheres, radius)
+
+
+def cone_frames(approach: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) frames for the ray cones: x = approach a (K, 3), y = normalize(a x z_world) (a x x_world
+    when a is nearly vertical), z = x cross y. The cone azimuths count from y: they depend on the
+    approach only, not on the gripper's roll, so roll variants of a grasp share their rays."""
+    a = approach / np.linalg.norm(approach, axis=1, keepdims=True)
+    ref = np.where(np.abs(a[:, 2:3]) < 0.99, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    y = np.cross(a, ref)
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    return np.stack([a, y, np.cross(a, y)], axis=2)
 
 
 def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np.ndarray:
@@ -197,18 +212,25 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
     if k and n:
         obs = _obstacles(scene, catalogue)
         world_from_grasp = np.array(list(map(attrgetter("world_from_grasp"), candidates)))
-        rot_k = world_from_grasp[:, :3, :3]
-        a = rot_k[:, :, 0]
+        a = world_from_grasp[:, :3, 0]
         back = np.array(list(map(attrgetter("approach_distance_m"), candidates))) - TEST_POINT_OFFSET_M
         c_k = world_from_grasp[:, :3, 3] - back[:, None] * a
-        near = _cone_reaches(obs, c_k, a) & (obs.column[None, :] != cand_obj[:, None])
-        k_idx, m_idx = np.nonzero(near)
-        if len(k_idx):
-            od = _pair_od(obs, k_idx, m_idx, rot_k, c_k)
+        # Neighbours with the same object, test point and approach (roll variants) share one cast.
+        key = np.column_stack([c_k, a, cand_obj])
+        first = np.ones(k, dtype=bool)
+        first[1:] = np.any(key[1:] != key[:-1], axis=1)
+        rep = np.flatnonzero(first)
+        group = np.cumsum(first) - 1
+        unique_od = np.zeros((len(rep), n + 1))
+        near = _cone_reaches(obs, c_k[rep], a[rep]) & (obs.column[None, :] != cand_obj[rep, None])
+        r_idx, m_idx = np.nonzero(near)
+        if len(r_idx):
+            od = _pair_od(obs, r_idx, m_idx, cone_frames(a[rep]), c_k[rep])
             column = obs.column[m_idx]
             known = column < n  # (candidate, scene object) pairs are unique
-            candidate_od[k_idx[known], column[known]] = od[known]
-            np.maximum.at(candidate_od[:, n], k_idx[~known], od[~known])  # max over unknown boxes
+            unique_od[r_idx[known], column[known]] = od[known]
+            np.maximum.at(unique_od[:, n], r_idx[~known], od[~known])  # max over unknown boxes
+        candidate_od = unique_od[group]
     counts = np.bincount(cand_obj, minlength=n).astype(float)
     sums = np.zeros((n, k))
     sums[cand_obj, np.arange(k)] = 1.0
