@@ -245,3 +245,12 @@ def test_cli_prints_counts_per_object(tmp_path, capsys, catalogue):
         total, side, top, tilted = (int(v) for v in line.split()[1:5])
         assert total == side + top + tilted > 0
     assert graspdb_main(["--params", str(tmp_path / "missing.yaml")]) == 2
+
+
+def test_unwritable_cache_still_loads(tmp_path, catalogue, caplog):
+    blocker = tmp_path / "not_a_directory"
+    blocker.write_text("")
+    db = GraspDatabase.load(catalogue, cache_dir=blocker)
+    assert all(len(db.for_object(name)) > 0 for name in catalogue.names)
+    assert "cannot write grasp cache" in caplog.text
+    assert list(tmp_path.iterdir()) == [blocker]

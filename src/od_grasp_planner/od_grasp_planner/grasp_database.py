@@ -303,15 +303,20 @@ def _read_cached(path: Path, name: str) -> GraspSet | None:
 
 
 def _write_cached(path: Path, grasps: GraspSet) -> None:
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
         with os.fdopen(fd, "wb") as handle:
             np.savez(handle, object_from_grasp=grasps.object_from_grasp, opening_m=grasps.opening_m,
                      roll_rad=grasps.roll_rad, quality=grasps.quality, approach_class=grasps.approach_class)
-        os.replace(tmp, path)
+        os.replace(tmp, path)  # atomic: concurrent readers see the old file or the new one
+        tmp = None
     except OSError as exc:
         LOG.warning("cannot write grasp cache %s: %s", path, exc)
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 class GraspDatabase:
