@@ -113,13 +113,16 @@ def _improve_by_swaps(square: np.ndarray, order: list[int]) -> list[int]:
     return order
 
 
-def _child_bounds(square: np.ndarray, pair_min: np.ndarray, idx: list[int]) -> tuple[list[float], list[float]]:
-    """For each i in the remaining set R = idx: the step cost row_R(i) and h(R without i)."""
-    sub = square[np.ix_(idx, idx)]
+def _child_bounds(both: np.ndarray, idx: list[int]) -> tuple[list[float], list[float]]:
+    """For each i in the remaining set R = idx: the step cost row_R(i) and h(R without i).
+
+    ``both`` stacks the square matrix and its pairwise minimum, (2, n, n).
+    """
+    ia = np.array(idx)
+    sub, pm_sub = both[:, ia[:, None], ia]
     rows = sub.sum(axis=1)
     if len(idx) == 1:
         return rows.tolist(), [0.0]
-    pm_sub = pair_min[np.ix_(idx, idx)]
     pm_rows = pm_sub.sum(axis=1)
     # spare[k, c]: row_{R-c}(k) - pm_row_{R-c}(k), the first-pick excess of k once c is gone.
     spare = (rows - pm_rows)[:, None] - (sub - pm_sub)
@@ -149,7 +152,7 @@ def plan_order(matrix: np.ndarray, time_limit_s: float = 0.1) -> OrderResult:
         return OrderResult([], 0.0, True, 0)
     best_order = _improve_by_swaps(square, _greedy(square, list(range(n))))
     best = _cost(square, best_order)
-    pair_min = np.minimum(square, square.T)
+    both = np.stack([square, np.minimum(square, square.T)])
     tol = _REL_EPS * (1.0 + np.abs(square).sum())
     counter = itertools.count()
     full = (1 << n) - 1
@@ -172,7 +175,7 @@ def plan_order(matrix: np.ndarray, time_limit_s: float = 0.1) -> OrderResult:
             break
         expanded += 1
         idx = [i for i in range(n) if mask >> i & 1]
-        children = _child_bounds(square, pair_min, idx)
+        children = _child_bounds(both, idx)
         for i, step, h in zip(idx, *children, strict=True):
             child_g = g + step
             child_mask = mask & ~(1 << i)
