@@ -12,7 +12,7 @@ from od_grasp_planner.core_benchmark import random_pile
 from od_grasp_planner.grasp_database import GraspDatabase
 from od_grasp_planner.grasp_stability import boxes_overlap
 from od_grasp_planner.object_catalogue import load_catalogue
-from od_grasp_planner.obstruction_analysis import RAY_DIRECTIONS_TIP, analyse_obstruction
+from od_grasp_planner.obstruction_analysis import RAY_DIRECTIONS, analyse_obstruction
 from od_grasp_planner.order_search import plan_order
 from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.ray_casting import (
@@ -52,9 +52,9 @@ def _analyse(scene, catalogue, database):
 
 
 def test_75_rays_on_the_axis_and_two_cones():
-    assert RAY_DIRECTIONS_TIP.shape == (75, 3)
-    assert np.allclose(np.linalg.norm(RAY_DIRECTIONS_TIP, axis=1), 1.0)
-    angles = np.rad2deg(np.arccos(np.clip(-RAY_DIRECTIONS_TIP[:, 0], -1, 1)))
+    assert RAY_DIRECTIONS.shape == (75, 3)
+    assert np.allclose(np.linalg.norm(RAY_DIRECTIONS, axis=1), 1.0)
+    angles = np.rad2deg(np.arccos(np.clip(-RAY_DIRECTIONS[:, 0], -1, 1)))
     assert np.sum(np.isclose(angles, 0.0)) == 1
     assert np.sum(np.isclose(angles, 10.0)) == 37 and np.sum(np.isclose(angles, 20.0)) == 37
 

@@ -41,7 +41,7 @@ CONE_ANGLES_DEG = (10.0, 20.0)
 CONE_AZIMUTH_STEP_DEG = 10.0
 
 
-def ray_directions_tip() -> np.ndarray:
+def ray_directions() -> np.ndarray:
     """(75, 3) unit ray directions in a candidate's cone frame (x = approach; see cone_frames):
     -x, then the 10 and 20 degree cones."""
     dirs = [np.array([[-1.0, 0.0, 0.0]])]
@@ -52,12 +52,12 @@ def ray_directions_tip() -> np.ndarray:
     return np.concatenate(dirs)
 
 
-RAY_DIRECTIONS_TIP = ray_directions_tip()
+RAY_DIRECTIONS = ray_directions()
 # Ray parameters are computed in single precision (about 1e-7 relative, well below a micrometre
 # here): twice as fast as double, and OD = 0.01 ** d changes by under 1e-6 of itself.
 _RAY_DTYPE = np.float32
 # The hot path skips the two repeated 360-degree rays: the minimum over the rays is the same.
-_RAYS_T = np.ascontiguousarray(np.unique(RAY_DIRECTIONS_TIP.round(12), axis=0).T, dtype=_RAY_DTYPE)  # (3, 73)
+_RAYS_T = np.ascontiguousarray(np.unique(RAY_DIRECTIONS.round(12), axis=0).T, dtype=_RAY_DTYPE)  # (3, 73)
 _MAX_CONE_RAD = np.deg2rad(max(CONE_ANGLES_DEG))
 _SIN_CONE, _COS_CONE = np.sin(_MAX_CONE_RAD), np.cos(_MAX_CONE_RAD)
 _SPHERES = 3  # culling balls per obstacle
