@@ -90,6 +90,8 @@ class ClearTableParams:
         opening_margin_m: extra opening beyond the planned one before the approach.
         speed_fraction: fraction of the joint speed limits used by trajectories.
         carry_speed_fraction: the same while carrying an object (gentler, so it stays in the hand).
+        carry_height_m: before carrying, the tip rises straight up to this world height (as far as
+            reachable); the tallest object (0.206 m) stands on the table top at 0.02 m.
         max_cycles: safety bound on observe-plan-execute cycles (0 = 3 x objects + 3).
         max_failures_per_object: failed grasps on one object before its grasp is excluded for good.
     """
@@ -99,6 +101,7 @@ class ClearTableParams:
     opening_margin_m: float = 0.01
     speed_fraction: float = 0.5
     carry_speed_fraction: float = 0.2
+    carry_height_m: float = 0.40
     max_cycles: int = 0
     max_failures_per_object: int = 2
 
@@ -166,9 +169,11 @@ class _Run:
         self.result.execution_time_s += step.duration_s
         return step if step.success else StepResult(False, f"{what}: {step.reason}", step.duration_s)
 
-    def go_to(self, goal: np.ndarray, what: str, speed_fraction: float | None = None) -> StepResult:
+    def go_to(self, goal: np.ndarray, what: str, speed_fraction: float | None = None,
+              opening_m: float = MAX_OPENING_M) -> StepResult:
         start = self.backend.joint_positions()
-        motion = plan_to_joints(start, goal, self.context.collision_model, self.context.params.configuration)
+        motion = plan_to_joints(start, goal, self.context.collision_model, self.context.params.configuration,
+                                opening_m=opening_m)
         if not motion.success:
             return StepResult(False, f"{what}: no path ({motion.reason})")
         return self.move(motion.path, what, speed_fraction)
@@ -204,8 +209,17 @@ class _Run:
         if not (closed.stalled and rose):
             return False, "the object did not rise with the hand" if closed.stalled else "the fingers closed on nothing"
         self.say("carry", name)
-        self.context.collision_model.set_scene(after.without(name))
-        step = self.go_to(DROP_JOINTS, "carry", speed_fraction=self.params.carry_speed_fraction)
+        # The held object moves with the hand: plan the carry with it attached, so it does not
+        # sweep through the objects still on the table.
+        model = self.context.collision_model
+        model.set_scene(after if name in after.names else after.without(name))
+        if name in after.names:
+            model.attach(name, self.backend.joint_positions())
+        # The fingers are modelled at their measured closed width, not wide open.
+        step = self.raise_hand(closed.width_m)
+        if step.success:
+            step = self.go_to(DROP_JOINTS, "carry", self.params.carry_speed_fraction, closed.width_m)
+        model.detach()
         if not step.success:
             return False, step.reason
         self.say("release", name)
@@ -229,6 +243,18 @@ class _Run:
         if self.lift(name).success and self.go_to(HOME_JOINTS, "home").success:
             return ""
         return step.reason
+
+    def raise_hand(self, opening_m: float) -> StepResult:
+        """Before carrying: move the tip straight up to carry_height_m (as far as reachable), so the
+        held object swings over the objects left on the table instead of past them."""
+        q = self.backend.joint_positions()
+        start = forward_kinematics(q)
+        if start[2, 3] >= self.params.carry_height_m:
+            return StepResult(True)
+        end = start.copy()
+        end[2, 3] = self.params.carry_height_m
+        up = plan_cartesian_line(q, start, end, self.context.collision_model.validity_fn(opening_m))
+        return self.move(up.path, "carry", self.params.carry_speed_fraction)
 
     def lift(self, name: str) -> StepResult:
         """Lift the tip straight up by lift_m, the object in hand (``name``) ignored.
