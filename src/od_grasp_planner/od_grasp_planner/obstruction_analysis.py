@@ -145,7 +145,11 @@ def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np
     x = np.minimum(1.0, radius / np.maximum(dist, 1e-12))  # sin of the ball's angular radius
     cos_spread = _COS_CONE * np.sqrt(1.0 - x * x) - _SIN_CONE * x  # cos(A + asin x), A + asin x <= pi
     reach = (dist <= radius) | (along >= dist * cos_spread - 1e-9)
-    return reach.reshape(len(apex), m, n_s).any(axis=2)
+    reach = reach.reshape(len(apex), m, n_s)
+    out = reach[:, :, 0].copy()
+    for s in range(1, n_s):  # explicit ORs: numpy reductions over a short last axis are slow
+        out |= reach[:, :, s]
+    return out
 
 
 def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.ndarray, c_k: np.ndarray) -> np.ndarray:

@@ -140,7 +140,8 @@ def ray_cylinder_hits(
 
 def points_in_box(points: np.ndarray, half_extents: np.ndarray) -> np.ndarray:
     """(...) bool: points (..., 3, box frame) inside or on the box of half sizes (..., 3)."""
-    return np.all(np.abs(np.asarray(points, dtype=float)) <= np.asarray(half_extents, dtype=float), axis=-1)
+    inside = np.abs(np.asarray(points, dtype=float)) <= np.asarray(half_extents, dtype=float)
+    return inside[..., 0] & inside[..., 1] & inside[..., 2]
 
 
 def points_in_cylinder(points: np.ndarray, radius: np.ndarray, half_height: np.ndarray) -> np.ndarray:
