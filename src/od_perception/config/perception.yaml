@@ -27,13 +27,15 @@ perception_node:
     model_spacing_m: 0.004        # model surface sample spacing (ICP target, visibility test)
     radius_tolerance_m: 0.006     # fitted cylinder radius vs a model's radius
     length_slack_m: 0.015         # visible extent may exceed a model's size by this
-    hypotheses_per_model: 3       # best initial guesses per model refined by ICP each round
+    hypotheses_per_model: 2       # best initial guesses per model refined by ICP each round
     # Scoring and acceptance.
     inlier_distance_m: 0.004      # observed point this close to the model surface = inlier
     explained_distance_m: 0.008   # accepted object claims observed points this close
     visibility_cell_rad: 0.003    # viewing-direction cell of the free-space test
     visibility_tolerance_m: 0.006 # range tolerance of the free-space test
     violation_weight: 1.5         # score = inliers - weight * (free-space, below-table, overlap violations)
+    unobserved_is_free: true      # no return in a direction = free space (simulated camera; false for a real
+                                  # sensor with dropouts)
     min_inliers: 30               # an object needs at least this many inlier points
     min_fitness: 0.7              # supported / (supported + violating) visible model samples
     max_inlier_rmse_m: 0.003      # RMS inlier distance of an accepted object

@@ -7,7 +7,8 @@ the same spacing):
 
 - n_in: observed points not yet claimed by an accepted object whose distance to the posed surface
   is below ``inlier_distance_m`` (exact primitive distance, object_models.signed_distance);
-- n_free: camera-facing model samples where the camera saw through (visibility.RangeImage);
+- n_free: camera-facing model samples where the camera saw through (visibility.RangeImage), or
+  saw nothing at all when ``unobserved_is_free`` (a simulated camera returns every surface in range);
 - n_below: camera-facing samples more than the visibility tolerance below the table plane;
 - n_overlap: model samples inside an already accepted object by more than that tolerance.
 
@@ -42,7 +43,7 @@ _RANKING_STRIDE = 3
 _DUPLICATE_DISTANCE_M = 0.003
 _DUPLICATE_ANGLE_DEG = 3.0
 _MAX_ATTEMPTS_PER_K = 3
-_LAZY_RATIO = 0.6
+_LAZY_RATIO = 0.8
 _REREFINE_FRACTION = 0.1
 
 
@@ -113,7 +114,8 @@ class HypothesisScorer:
         cls = self.range_image.classify(visible, p.visibility_tolerance_m)
         below = self.table.height(visible) < -p.visibility_tolerance_m
         n_sup = int(np.sum((cls == 0) & ~below))
-        n_free = int(np.sum((cls == 2) & ~below))
+        free = (cls == 2) | ((cls == 3) & p.unobserved_is_free)
+        n_free = int(np.sum(free & ~below))
         n_below = int(below.sum())
         n_overlap = 0
         if self.accepted:
@@ -227,7 +229,7 @@ def select_objects(
 ) -> list[Selected]:
     """Greedy hypothesis selection (see module docstring); returns the accepted objects in order."""
     by_model = _rank(scorer, hypotheses)
-    limit = max_objects if max_objects is not None else len(by_model)
+    limit = len(scorer.accepted) + (max_objects if max_objects is not None else len(by_model))
     while by_model and len(scorer.accepted) < limit:
         best = _best_this_round(scorer, by_model)
         if best is None:

@@ -45,12 +45,13 @@ class PerceptionParams:
     model_spacing_m: float = 0.004
     radius_tolerance_m: float = 0.006
     length_slack_m: float = 0.015
-    hypotheses_per_model: int = 3
+    hypotheses_per_model: int = 2
     inlier_distance_m: float = 0.004
     explained_distance_m: float = 0.008
     visibility_cell_rad: float = 0.003
     visibility_tolerance_m: float = 0.006
     violation_weight: float = 1.5
+    unobserved_is_free: bool = True
     min_inliers: int = 30
     min_fitness: float = 0.7
     max_inlier_rmse_m: float = 0.003

@@ -194,7 +194,12 @@ def estimate_objects(
                                params.segment_max_variation)
     hypotheses = generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
                                      np.random.default_rng(seed))
-    above = cropped[table.height(cropped) > -params.table_search_height_m]
+    # Free space is judged against everything the camera saw above the table level (also outside the
+    # workspace crop): a wide box around the table.
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    view = points[(np.abs(y) <= 2 * params.workspace_y_half_m) & (z <= 2 * params.workspace_z_max_m)
+                  & (x >= params.workspace_x_min_m - 0.3) & (x <= params.workspace_x_max_m + 0.3)]
+    above = view[table.height(view) > -params.table_search_height_m]
     scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad), table,
                               model_clouds(catalogue, params.model_spacing_m), params)
     select_objects(scorer, hypotheses)

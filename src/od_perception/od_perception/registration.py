@@ -34,7 +34,7 @@ class IcpStage:
     iterations: int
 
 
-DEFAULT_STAGES = (IcpStage(0.02, 0.01, 10), IcpStage(0.008, 0.004, 10))
+DEFAULT_STAGES = (IcpStage(0.015, 0.006, 12),)
 
 
 def _cloud(points: np.ndarray, normals: np.ndarray | None = None) -> o3d.geometry.PointCloud:
@@ -49,9 +49,10 @@ def refine_pose_icp(
     scene_points: np.ndarray,
     world_from_object: np.ndarray,
     viewpoint: np.ndarray,
-    stages: Sequence[IcpStage] = DEFAULT_STAGES,
+    stages: Sequence[IcpStage] | None = None,
 ) -> np.ndarray:
-    """Point-to-plane ICP of ``scene_points`` ((N, 3) world, metres) onto the visible model.
+    """Point-to-plane ICP of ``scene_points`` ((N, 3) world, metres) onto the visible model
+    (``stages`` default: DEFAULT_STAGES).
 
     Returns:
         Refined 4x4 world_from_object (the input pose when there is too little to register).
@@ -60,7 +61,7 @@ def refine_pose_icp(
     if len(scene_points) < 6:
         return pose
     source = _cloud(scene_points)
-    for stage in stages:
+    for stage in DEFAULT_STAGES if stages is None else stages:
         pts, nrm = model.visible_samples(pose, viewpoint)
         if len(pts) < 6:
             break
