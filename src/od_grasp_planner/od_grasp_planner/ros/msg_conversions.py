@@ -75,7 +75,8 @@ def msg_to_pose(msg: Pose, what: str = "pose") -> np.ndarray:
     norm = float(np.linalg.norm(pose[3:]))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise ValueError(f"{what} has a quaternion of norm {norm:.6f}, expected 1")
-    pose[3:] /= norm
+    if abs(norm - 1.0) > 1e-12:  # leave exact unit quaternions bit-identical to the sender's
+        pose[3:] /= norm
     return pose
 
 

@@ -32,6 +32,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability
 ARM_ACTION = "/arm/execute_trajectory"
 GRIPPER_ACTION = "/gripper/command"
 JOINT_STATES = "/joint_states"
+REPEAT_TOL_RAD = 1e-6
 
 
 class RobotUnavailable(RuntimeError):
@@ -51,15 +52,24 @@ class BackendTimeouts:
     joint_state_max_age_s: float = 2.0
 
 
-def drop_repeated_points(times: np.ndarray, positions: np.ndarray, tol_rad: float = 1e-9):
-    """Remove points that repeat the previous one at the same time (a zero-length segment); a
-    JointTrajectory needs strictly increasing times. Different positions at one time are kept
-    (the server rejects them: that would be an infinite speed)."""
-    times, positions = np.asarray(times, dtype=float), np.asarray(positions, dtype=float)
+def drop_repeated_points(times: np.ndarray, positions: np.ndarray, tol_rad: float = REPEAT_TOL_RAD):
+    """Times rounded to the message's nanoseconds, without points that repeat the previous one.
+
+    A JointTrajectory needs strictly increasing time_from_start; a point less than ``tol_rad``
+    from the previous one that gets no later time after rounding (a zero-length segment, e.g. the
+    current joints prepended to a path that starts there) is dropped. Different positions at one
+    time are kept (the server rejects them: that would be an infinite speed).
+    """
+    times = np.round(np.asarray(times, dtype=float) * 1e9) / 1e9
+    positions = np.asarray(positions, dtype=float)
     if len(times) < 2:
         return times, positions
-    repeat = (np.diff(times) <= 0) & (np.abs(np.diff(positions, axis=0)).max(axis=1) <= tol_rad)
-    keep = np.concatenate([[True], ~repeat])
+    keep = [0]
+    for k in range(1, len(times)):
+        last = keep[-1]
+        if times[k] <= times[last] and np.abs(positions[k] - positions[last]).max() <= tol_rad:
+            continue
+        keep.append(k)
     return times[keep], positions[keep]
 
 
