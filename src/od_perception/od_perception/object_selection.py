@@ -35,11 +35,13 @@ from od_perception.object_models import ModelCloud, signed_distance
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import Hypothesis
 from od_perception.registration import refine_pose_icp
-from od_perception.symmetry import rotation_error_modulo_symmetry
+from od_perception.symmetry import canonical_rotation, rotation_error_modulo_symmetry
 from od_perception.visibility import RangeImage
 
 _ICP_SOURCE_DISTANCE_M = 0.02  # observed points farther from the initial surface are not registered
 _RANKING_STRIDE = 3
+_MERGE_CELL_M = 0.004  # guesses this alike are ranked once
+_MERGE_ROTATION = 0.15
 _DUPLICATE_DISTANCE_M = 0.003
 _DUPLICATE_ANGLE_DEG = 3.0
 _MAX_ATTEMPTS_PER_K = 3
@@ -167,9 +169,24 @@ def _is_duplicate(model: ObjectModel, pose: np.ndarray, seen: list[np.ndarray]) 
     )
 
 
+def _distinct(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> list[Hypothesis]:
+    """One guess per model, centre cell of ``_MERGE_CELL_M`` and canonical orientation cell."""
+    keys = set()
+    out = []
+    for h in hypotheses:
+        model = scorer.models[h.name].model
+        rot = canonical_rotation(model, h.world_from_object[:3, :3])
+        key = (h.name, *np.round(h.world_from_object[:3, 3] / _MERGE_CELL_M).astype(int),
+               *np.round(rot.ravel() / _MERGE_ROTATION).astype(int))
+        if key not in keys:
+            keys.add(key)
+            out.append(h)
+    return out
+
+
 def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, list[_Candidate]]:
     by_model: dict[str, list[_Candidate]] = {}
-    for h in hypotheses:
+    for h in _distinct(scorer, hypotheses):
         ev = scorer.evaluate(h.name, h.world_from_object, _RANKING_STRIDE)
         inliers = ev.local_index[ev.local_distance < scorer.params.inlier_distance_m]
         by_model.setdefault(h.name, []).append(_Candidate(h, ev.score, inliers))
