@@ -22,7 +22,7 @@ def graph(tmp_path_factory, ros_domain_id):
 
     config = load_system_config(overrides={
         "sim_node": {"time_scale": 50.0, "num_objects": 0},
-        "executor_node": {"server_wait_s": 2.0, "observe_timeout_s": 3.0, "motion_margin_s": 3.0},
+        "executor_node": {"server_wait_s": 10.0, "observe_timeout_s": 3.0, "motion_margin_s": 3.0},
     })
     with Bringup(config, ros_domain_id, tmp_path_factory.mktemp("fault_logs")) as g:
         yield g

@@ -103,10 +103,18 @@ class RosRobotBackend:
             self._cond.notify_all()
 
     def missing(self) -> list[str]:
-        """What the robot needs that is not on the graph now (servers and publishers)."""
+        """What the robot needs that is not there now: servers, publishers, a recent joint state.
+
+        (A SIGKILLed node's servers and publishers stay on the graph until their DDS lease
+        expires; the joint-state age shows it is gone at once.)"""
         out = [f"action server {n}" for n, c in ((ARM_ACTION, self.arm), (GRIPPER_ACTION, self.gripper))
                if not c.server_is_ready()]
         out += [f"publisher of {t}" for t in (JOINT_STATES, self.objects_topic) if self.node.count_publishers(t) == 0]
+        joints = self._joints
+        if joints is None:
+            out.append(f"{JOINT_STATES} messages (none received)")
+        elif time.monotonic() - joints[1] > self.timeouts.joint_state_max_age_s:
+            out.append(f"{JOINT_STATES} messages (last one {time.monotonic() - joints[1]:.1f} s ago)")
         return out
 
     def wait_ready(self, timeout_s: float | None = None) -> list[str]:

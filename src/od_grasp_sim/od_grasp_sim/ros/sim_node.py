@@ -11,7 +11,6 @@ step the physics as fast as the CPU allows).
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 
@@ -266,24 +265,21 @@ class SimNode(Node):
             self._publish_observations()
             goal_handle.abort()
             return result
-        base = self.backend.config
-        if request.command == GripperCommand.Goal.CLOSE and request.max_effort > 0:
-            self.backend.config = dataclasses.replace(base, finger_force_n=float(request.max_effort))
-        run = (lambda: self.backend.open_gripper(float(request.width))) if request.command == GripperCommand.Goal.OPEN \
-            else self.backend.close_gripper
+        if request.command == GripperCommand.Goal.OPEN:
+            def run():
+                return self.backend.open_gripper(float(request.width))
+        else:
+            def run():
+                return self.backend.close_gripper(float(request.max_effort))
         out, error = self._run_motion(
             goal_handle, run, lambda: GripperCommand.Feedback(width=float(rd.MAX_OPENING_M - self._state[0][6:].sum())))
-        self.backend.config = base
         result.width = float(rd.MAX_OPENING_M - self._state[0][6:].sum())
         if out is None:
             result.message = error
             goal_handle.canceled() if error == "cancelled" else goal_handle.abort()
             return result
-        result.stalled = bool(out.stalled)
-        blocked = request.command == GripperCommand.Goal.OPEN and out.width_m < request.width - 0.01
-        result.success = not blocked
-        result.message = (f"opening blocked at {out.width_m * 1000:.0f} mm" if blocked
-                          else f"width {out.width_m * 1000:.1f} mm, stalled {result.stalled}")
+        result.stalled, result.success = bool(out.stalled), bool(out.success)
+        result.message = out.reason or f"width {out.width_m * 1000:.1f} mm, stalled {result.stalled}"
         goal_handle.succeed() if result.success else goal_handle.abort()
         return result
 
