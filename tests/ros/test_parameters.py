@@ -95,3 +95,16 @@ def test_config_values_are_declared_and_valid(package, node, module):
     for name, value in values.items():
         assert specs[name].check(value) is None, specs[name].check(value)
         assert type(value) is type(specs[name].default), f"{name}: write {specs[name].default!r}-typed values"
+
+
+def test_an_integer_for_a_float_parameter_is_accepted_as_float(ros_context):
+    from rclpy.parameter import Parameter
+
+    node = ros_context.create_node("param_int", parameter_overrides=[Parameter("time_scale", value=20)])
+    try:
+        params = NodeParameters(node, SPECS)
+        assert params.time_scale == 20.0 and isinstance(params.time_scale, float)
+        assert node.set_parameters([Parameter("time_scale", value=30)])[0].successful and params.time_scale == 30.0
+        assert not node.set_parameters([Parameter("time_scale", value="fast")])[0].successful
+    finally:
+        node.destroy_node()

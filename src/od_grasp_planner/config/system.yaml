@@ -12,9 +12,9 @@ nodes:
     actions: [/arm/execute_trajectory, /gripper/command]
     topics: [/joint_states, /od/sim/ground_truth]
   perception_node:
-    enabled: false            # od-bringup --perception turns it on (then set object_source: perception below)
+    enabled: false            # od-bringup / od-demo --perception turn it on and switch object_source to perception
     module: od_perception.ros.perception_node
-    params_file: "od_perception:config/perception_node.yaml"
+    params_file: "od_perception:config/perception.yaml"
     topics: [/od/objects]
   planner_node:
     module: od_grasp_planner.ros.planner_node

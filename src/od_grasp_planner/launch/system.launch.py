@@ -42,7 +42,7 @@ def generate_launch_description():
          "time_scale": ParameterValue(LaunchConfiguration("time_scale"), value_type=float)},
     ])
     perception = Node(package="od_perception", executable="perception_node", name="perception_node", output="screen",
-                      condition=IfCondition(use_perception))
+                      parameters=[_config("od_perception", "perception.yaml")], condition=IfCondition(use_perception))
     planner = Node(package="od_grasp_planner", executable="planner_node", name="planner_node", output="screen",
                    parameters=[_config("od_grasp_planner", "planner_node.yaml"),
                                {"object_source": source, "seed": seed}])

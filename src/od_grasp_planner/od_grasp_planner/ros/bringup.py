@@ -241,7 +241,14 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> SystemConfig:
-    return load_system_config(args.config, parse_overrides(args.set), ("perception_node",) if args.perception else ())
+    """The system config with --set overrides; --perception starts perception_node and makes the
+    planner and executor use /od/objects (unless --set says otherwise)."""
+    overrides: dict[str, dict[str, object]] = {}
+    if args.perception:
+        overrides = {n: {"object_source": "perception"} for n in ("planner_node", "executor_node")}
+    for node, values in parse_overrides(args.set).items():
+        overrides.setdefault(node, {}).update(values)
+    return load_system_config(args.config, overrides, ("perception_node",) if args.perception else ())
 
 
 def raise_keyboard_interrupt(signum, frame) -> None:

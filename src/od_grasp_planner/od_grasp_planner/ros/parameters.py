@@ -39,7 +39,9 @@ class ParamSpec:
     read_only: bool = False
 
     def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
+        # A float parameter also takes an integer (``-p time_scale:=20``); check() still types the value.
+        d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only,
+                                dynamic_typing=isinstance(self.default, float))
         if self.range is not None and isinstance(self.default, bool):
             raise ValueError(f"parameter {self.name}: a range makes no sense for a bool")
         if self.range is not None and isinstance(self.default, int):
