@@ -39,6 +39,10 @@ perception_node:
     min_inliers: 30               # an object needs at least this many inlier points
     min_fitness: 0.7              # supported / (supported + violating) visible model samples
     max_inlier_rmse_m: 0.003      # RMS inlier distance of an accepted object
+    # Leftover clusters: FPFH + RANSAC registration of the unused models before calling them unknown
+    # (off: about 0.2 s per cluster and model, and it found nothing the guesses missed in the eval).
+    global_registration_fallback: false
+    global_registration_iterations: 20000  # RANSAC iterations per (cluster, model) pair
     # Unrecognised clusters.
     unknown_cluster_eps_m: 0.01   # DBSCAN radius over the unexplained points
     unknown_min_points: 40        # smaller unexplained clusters are ignored

@@ -55,6 +55,8 @@ class PerceptionParams:
     min_inliers: int = 30
     min_fitness: float = 0.7
     max_inlier_rmse_m: float = 0.003
+    global_registration_fallback: bool = False
+    global_registration_iterations: int = 20000
     unknown_cluster_eps_m: float = 0.01
     unknown_min_points: int = 40
     unknown_extend_to_table: bool = True

@@ -8,7 +8,9 @@ points (N, 3), world frame, metres
  -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
- -> unexplained points: DBSCAN clusters of at least unknown_min_points -> unknown boxes
+ -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
+    apart), then FPFH + RANSAC global registration of the unused models to each leftover cluster
+ -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> unknown boxes
  -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
 
 Expected failures (empty cloud, too few points, no table) give an empty result with a warning;
@@ -41,6 +43,7 @@ from od_perception.object_models import model_clouds
 from od_perception.object_selection import HypothesisScorer, Selected, select_objects
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
+from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
 from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 
@@ -89,40 +92,9 @@ class PerceptionResult:
         )
 
 
-def _unexplained(points: np.ndarray, scorer: HypothesisScorer, params: PerceptionParams) -> np.ndarray:
-    """Mask of the object points neither claimed by nor near any accepted object."""
-    free = ~scorer.claimed
-    for sel in scorer.accepted:
-        t = sel.world_from_object
-        d = scorer.models[sel.name].distance((points - t[:3, 3]) @ t[:3, :3])
-        free &= d > params.explained_distance_m
-    return free
-
-
-def _explain_residual(points: np.ndarray, normals: np.ndarray, scorer: HypothesisScorer, catalogue: Catalogue,
-                      table: TablePlane, params: PerceptionParams, seed: int) -> bool:
-    """Segment what the accepted objects leave unexplained again (surfaces that were merged with
-    an accepted object's become separate) and select among the remaining models; True if any was added."""
-    free = _unexplained(points, scorer, params)
-    used = {s.name for s in scorer.accepted}
-    remaining = Catalogue([m for m in catalogue if m.name not in used])
-    if free.sum() < params.min_inliers or len(remaining) == 0:
-        return False
-    index = np.flatnonzero(free)
-    pts, nrm = points[index], normals[index]
-    _, variation = estimate_normals(pts, scorer.camera, params.normal_neighbours)
-    segments = smooth_segments(pts, nrm, variation, params.segment_radius_m, params.segment_max_angle_deg,
-                               params.segment_max_variation)
-    hypotheses = generate_hypotheses(pts, nrm, segments, remaining, table.normal, table.offset, params,
-                                     np.random.default_rng(seed + 1))
-    before = len(scorer.accepted)
-    select_objects(scorer, hypotheses)
-    return len(scorer.accepted) > before
-
-
 def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
                       params: PerceptionParams) -> list[UnknownCluster]:
-    rest = points[_unexplained(points, scorer, params)]
+    rest = points[unexplained_mask(points, scorer)]
     if len(rest) < params.unknown_min_points:
         return []
     labels = cluster_points(rest, params.unknown_cluster_eps_m, 5)
@@ -204,8 +176,10 @@ def estimate_objects(
                               model_clouds(catalogue, params.model_spacing_m), params)
     select_objects(scorer, hypotheses)
     for _ in range(_RESIDUAL_PASSES):
-        if not _explain_residual(objects, normals, scorer, catalogue, table, params, seed):
+        if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
+    if params.global_registration_fallback:
+        register_leftover_clusters(objects, normals, scorer, catalogue)
     selected: list[Selected] = scorer.accepted
     for sel in selected:
         model = catalogue.get(sel.name)

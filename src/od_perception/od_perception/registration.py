@@ -98,16 +98,17 @@ def global_registration(
     model_cloud = _cloud(model.points, model.normals)
     scene_cloud = _cloud(scene_points, scene_normals)
     distance = 1.5 * voxel_m
-    result = reg.registration_ransac_based_on_feature_matching(
-        model_cloud,
-        scene_cloud,
-        _fpfh(model_cloud, voxel_m),
-        _fpfh(scene_cloud, voxel_m),
-        True,
-        distance,
-        reg.TransformationEstimationPointToPoint(False),
-        3,
-        [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(distance)],
-        reg.RANSACConvergenceCriteria(max_iterations, 0.999),
-    )
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        result = reg.registration_ransac_based_on_feature_matching(
+            model_cloud,
+            scene_cloud,
+            _fpfh(model_cloud, voxel_m),
+            _fpfh(scene_cloud, voxel_m),
+            True,
+            distance,
+            reg.TransformationEstimationPointToPoint(False),
+            3,
+            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(distance)],
+            reg.RANSACConvergenceCriteria(max_iterations, 0.999),
+        )
     return refine_pose_icp(model, scene_points, np.asarray(result.transformation), viewpoint)
