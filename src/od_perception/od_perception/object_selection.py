@@ -24,6 +24,7 @@ would enforce), and later objects are scored only on what the earlier ones leave
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,40 @@ class HypothesisScorer:
         score = n_in - p.violation_weight * stride * (n_free + n_below) - p.violation_weight * n_overlap
         return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
 
+    def rank(self, name: str, poses: np.ndarray, stride: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Scores (M,) of model ``name`` at (M, 4, 4) poses, as ``evaluate`` with ``stride`` computes
+        them but in one vectorised pass, and each pose's inlier point indices."""
+        p = self.params
+        cloud = self.models[name]
+        m = len(poses)
+        rot, t = poses[:, :3, :3], poses[:, :3, 3]
+        bound = float(np.linalg.norm(cloud.model.half_extents)) + 0.01
+        lists = self.tree.query_ball_point(t, bound) if self.tree is not None else [[] for _ in range(m)]
+        counts = np.array([len(x) for x in lists], dtype=int)
+        idx = np.fromiter(itertools.chain.from_iterable(lists), dtype=int, count=int(counts.sum()))
+        hyp = np.repeat(np.arange(m), counts)
+        # Object-frame coordinates R^T (p - t), hypothesis by hypothesis in one batched product.
+        local = np.matmul((self.points[idx] - t[hyp])[:, None, :], rot[hyp])[:, 0, :]
+        near = cloud.distance(local) < p.inlier_distance_m
+        n_in = np.bincount(hyp[near & ~self.claimed[idx]], minlength=m)
+        inliers = np.split(idx[near], np.cumsum(np.bincount(hyp[near], minlength=m))[:-1])
+        rot_t = np.transpose(rot, (0, 2, 1))
+        samples = np.matmul(cloud.points[::stride][None], rot_t) + t[:, None, :]
+        normals = np.matmul(cloud.normals[::stride][None], rot_t)
+        facing = np.einsum("msi,msi->ms", normals, self.camera - samples) > 0.0
+        visible, owner = samples[facing], np.nonzero(facing)[0]
+        cls = self.range_image.classify(visible, p.visibility_tolerance_m)
+        below = self.table.height(visible) < -p.visibility_tolerance_m
+        free = ((cls == 2) | ((cls == 3) & p.unobserved_is_free)) & ~below
+        violations = np.bincount(owner[free | below], minlength=m).astype(float)
+        flat = samples.reshape(-1, 3)
+        for other in self.accepted:
+            o = other.world_from_object
+            inside = signed_distance(self.models[other.name].model, (flat - o[:3, 3]) @ o[:3, :3])
+            violations += np.bincount(np.repeat(np.arange(m), samples.shape[1])[inside < -p.visibility_tolerance_m],
+                                      minlength=m)
+        return n_in - p.violation_weight * stride * violations, inliers
+
     def is_acceptable(self, ev: Evaluation) -> bool:
         p = self.params
         return ev.n_inliers >= p.min_inliers and ev.fitness >= p.min_fitness and ev.inlier_rmse_m <= p.max_inlier_rmse_m
@@ -185,11 +220,13 @@ def _distinct(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> list[Hy
 
 
 def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, list[_Candidate]]:
-    by_model: dict[str, list[_Candidate]] = {}
+    grouped: dict[str, list[Hypothesis]] = {}
     for h in _distinct(scorer, hypotheses):
-        ev = scorer.evaluate(h.name, h.world_from_object, _RANKING_STRIDE)
-        inliers = ev.local_index[ev.local_distance < scorer.params.inlier_distance_m]
-        by_model.setdefault(h.name, []).append(_Candidate(h, ev.score, inliers))
+        grouped.setdefault(h.name, []).append(h)
+    by_model: dict[str, list[_Candidate]] = {}
+    for name, hyps in grouped.items():
+        scores, inliers = scorer.rank(name, np.array([h.world_from_object for h in hyps]), _RANKING_STRIDE)
+        by_model[name] = [_Candidate(h, float(sc), inl) for h, sc, inl in zip(hyps, scores, inliers, strict=True)]
     return by_model
 
 

@@ -7,7 +7,8 @@
 - ``register_leftover_clusters``: DBSCAN clusters of the remaining points (at least
   ``unknown_min_points``) are registered against every unused model by FPFH + RANSAC and ICP
   (registration.global_registration); the best acceptable (cluster, model) pair that also
-  explains at least 80 % of its cluster's points is accepted, and so on while any is. A cluster that no model explains stays for the unknown boxes.
+  explains at least 80 % of its cluster's points is accepted, and so on while any is. A cluster
+  that no model explains stays for the unknown boxes.
 """
 
 from __future__ import annotations
