@@ -75,11 +75,9 @@ class SimNode(Node):
         self.catalogue = load_catalogue()
         self._sim_lock = threading.RLock()  # every pybullet call
         self._motion_lock = threading.Lock()  # one motion (or reset) at a time
-        self.world = BulletWorld(self.catalogue, gui=bool(self.params.gui), seed=int(self.params.seed))
-        self.world.set_joint_positions(rd.HOME_JOINTS)
-        self.backend = BulletBackend(_SteppedWorld(self.world, self._after_step))
-        self._state = self._read_state()
         self._step_hook = None  # set while a goal runs: called after each physics step
+        self.world: BulletWorld | None = None
+        self._fresh_world(int(self.params.seed))
         self._camera = None
         group = ReentrantCallbackGroup()
         self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
@@ -135,15 +133,22 @@ class SimNode(Node):
         self._publish_cloud()
 
     # --- reset ----------------------------------------------------------------------------------
+    def _fresh_world(self, seed: int) -> None:
+        """A new world with the robot at home. Each scene gets one: pybullet's results depend on the
+        world's history (removed bodies, contact caches), so only a fresh world makes a seed replay
+        exactly what the headless benchmark (od_grasp_sim.benchmark.prepare_world) does."""
+        with self._sim_lock:
+            if self.world is not None:
+                self.world.close()
+            self.world = BulletWorld(self.catalogue, gui=bool(self.params.gui), seed=seed)
+            self.world.set_joint_positions(rd.HOME_JOINTS)
+            self.backend = BulletBackend(_SteppedWorld(self.world, self._after_step))
+            self._state = self._read_state()
+
     def _drop(self, n: int, seed: int):
         with self._sim_lock:
-            self._home()
+            self._fresh_world(seed)
             return generate_scene(self.world, n, np.random.default_rng([seed, n, 0]))
-
-    def _home(self) -> None:
-        self.world.set_joint_positions(rd.HOME_JOINTS)
-        self.world.robot.reset_fingers(0.0, 0.0)
-        self._state = self._read_state()
 
     def _reset_scene(self, request: ResetScene.Request, response: ResetScene.Response) -> ResetScene.Response:
         text = request.scene_text.strip()
@@ -168,7 +173,7 @@ class SimNode(Node):
                 source = f"random drop of {request.num_objects} (seed {request.seed})"
             else:
                 with self._sim_lock:
-                    self._home()
+                    self._fresh_world(int(self.params.seed))
                     self.world.load_scene(scene)
                     self.world.settle(max_s=SETTLE_MAX_S)
                 source = f"scene text ({len(scene.objects)} objects)"
