@@ -13,13 +13,20 @@ the same spacing):
 - n_overlap: model samples inside an already accepted object by more than that tolerance.
 
 fitness = n_supported / (n_supported + n_free + n_below); inlier RMSE over the inliers (metres).
-Greedy selection: each round, for every model not yet used, the best ``hypotheses_per_model``
-guesses (by score at the guess) are refined by ICP (registration.refine_pose_icp) on the
-unclaimed observed points near them and re-scored; the best refined hypothesis over all models is
-accepted when n_in >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it claims
-the points within ``explained_distance_m``. Rounds end when nothing is acceptable. Each catalogue
-object is unique, so an accepted model leaves the pool (the constraint that an assignment solver
-would enforce), and later objects are scored only on what the earlier ones leave unexplained.
+
+Greedy selection. Guesses alike within 4 mm and about 9 degrees are merged; all guesses of a model
+are ranked at once by the score above (every third model sample). Each round, guesses of the models
+not yet used are visited in order of ranking score minus the points accepted objects have claimed
+since; each is refined by ICP (registration.refine_pose_icp) on the unclaimed observed points near
+it (refinement is cached and redone when more than 10 % of its ICP points have been claimed) and
+re-scored in full, keeping the unrefined guess if that scores better. At most
+``hypotheses_per_model`` distinct refined poses per model are scored, and the visit stops once the
+ranking score falls below 0.8 times the best acceptable score found (lazy evaluation). The best one
+is accepted when n_in >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it
+claims the points within ``explained_distance_m``. Rounds end when nothing is acceptable. Each
+catalogue object is unique, so an accepted model leaves the pool (the one-instance constraint an
+assignment solver would enforce; greedy order also lets a cluster of touching objects be explained
+by several models in turn), and later objects are scored only on what earlier ones leave.
 """
 
 from __future__ import annotations

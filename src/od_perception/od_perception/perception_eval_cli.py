@@ -10,28 +10,36 @@ without overlap and ray cast them (synthetic_clouds). Then run estimate_objects 
 - false ids: reported objects absent from the scene or farther than that from their true pose;
 - position error (mm) = |t_est - t_true|; rotation error (deg) modulo the object's symmetry
   (symmetry.rotation_error_modulo_symmetry), over the correctly named objects in the scene;
-- time_s: wall time of estimate_objects per scene.
+- time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time). The CLI
+  runs open3d single-threaded unless OMP_NUM_THREADS is set.
 
 Exit status 0, or 2 for bad arguments.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import sys
-from collections.abc import Iterator
+import os
 
-import numpy as np
+# open3d's OpenMP threads cost more than they give on the small ICP problems here when the two cores
+# are shared (measured: 0.35 s instead of 0.50 s median per scene under load); set before open3d loads.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from od_grasp_planner.object_catalogue import Catalogue, load_catalogue
-from od_grasp_planner.scene_files import Scene
-from od_grasp_planner.transforms import pose_to_matrix
-from od_perception.perception_params import PerceptionParams, load_perception_params
-from od_perception.pose_estimation import PerceptionResult, estimate_objects
-from od_perception.symmetry import rotation_error_modulo_symmetry
-from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from od_grasp_planner.object_catalogue import Catalogue, load_catalogue  # noqa: E402
+from od_grasp_planner.scene_files import Scene  # noqa: E402
+from od_grasp_planner.transforms import pose_to_matrix  # noqa: E402
+from od_perception.perception_params import PerceptionParams, load_perception_params  # noqa: E402
+from od_perception.pose_estimation import PerceptionResult, estimate_objects  # noqa: E402
+from od_perception.symmetry import rotation_error_modulo_symmetry  # noqa: E402
+from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene  # noqa: E402
 
 LOG = logging.getLogger("od_perception.eval")
 
@@ -107,9 +115,11 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
             renderer = "synthetic"
     frames = _bullet_frames if renderer == "bullet" else _synthetic_frames
     totals = {"objects": 0, "identified": 0, "false_ids": 0, "unknown": 0}
-    pos, rot, times, per_scene = [], [], [], []
+    pos, rot, times, cpu_times, per_scene = [], [], [], [], []
     for k, (scene, points, visible, camera) in enumerate(frames(catalogue, args, rng)):
+        cpu = time.process_time()
         result = estimate_objects(points, catalogue, params, seed=args.seed, camera_position=camera)
+        cpu_times.append(time.process_time() - cpu)
         e = _errors(catalogue, scene, result, visible, args)
         for key in ("objects", "identified", "false_ids"):
             totals[key] += e[key]
@@ -129,6 +139,8 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
         "position_error_mm": _stats(pos),
         "rotation_error_deg": _stats(rot),
         "time_s": _stats(times),
+        "cpu_time_s": _stats(cpu_times),
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
         "per_scene": per_scene,
     }
 

@@ -9,7 +9,8 @@ points (N, 3), world frame, metres
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
-    apart), then FPFH + RANSAC global registration of the unused models to each leftover cluster
+    apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
+    the unused models to each leftover cluster (residual_explanation)
  -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> unknown boxes
  -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
 

@@ -5,11 +5,12 @@ samples visible from the camera at the current pose, with their normals. Each st
 sum_i rho((T s_i - m_i) . n_i) over correspondences closer than ``max_distance_m`` with Tukey's
 biweight rho (scale k, metres), so points of touching neighbours have no pull. The returned
 transform T maps the scene onto the posed model; the refined pose is world_from_object =
-T^-1 world_from_object_initial. Stages run coarse to fine, re-selecting the visible samples.
+T^-1 world_from_object_initial. Stages run in turn, re-selecting the visible samples; the default
+is one stage (1.5 cm gate, Tukey scale 6 mm, 12 iterations), enough from the shape-aware guesses.
 
 Global registration (``global_registration``): FPFH features (radius 5 voxels) of model and
 scene, RANSAC over feature correspondences (3 per sample, edge-length and distance checkers),
-then the same ICP. Used where no shape-aware initial guess exists.
+then the same ICP. Used for leftover clusters when ``global_registration_fallback`` is on.
 """
 
 from __future__ import annotations
