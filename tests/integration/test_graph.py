@@ -107,8 +107,10 @@ def test_plan_is_latched_with_markers(graph, client_node):
 
 def test_planning_through_the_service_matches_in_process(graph, client_node):
     import numpy as np
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
 
-    from od_grasp_planner.pipeline import PlannerContext, plan_table
+    from od_grasp_planner.pipeline import PlannerContext, PlannerParams, plan_table
     from od_grasp_planner.robot_description import HOME_JOINTS
     from od_grasp_planner.ros.demo import reset_scene
     from od_grasp_planner.ros.msg_conversions import msg_to_scene
@@ -119,9 +121,22 @@ def test_planning_through_the_service_matches_in_process(graph, client_node):
     scene = msg_to_scene(reply.objects)
     planner = ServicePlanner(client_node)
     assert planner.available(10.0)
-    context = PlannerContext.create()
+    # Branch and bound is time-limited: give both sides time to prove the order optimal (the node's
+    # parameter is changed at run time through the standard parameter service).
+    setter = client_node.create_client(SetParameters, "/planner_node/set_parameters")
+    assert setter.wait_for_service(timeout_sec=10.0)
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=10.0)
+    answer = setter.call(SetParameters.Request(parameters=[Parameter(name="order_time_limit_s", value=value)]),
+                         timeout_sec=10.0)
+    assert answer.results[0].successful, answer.results[0].reason
+    bad = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)
+    answer = setter.call(SetParameters.Request(parameters=[Parameter(name="order_time_limit_s", value=bad)]),
+                         timeout_sec=10.0)
+    assert not answer.results[0].successful and answer.results[0].reason
+    context = PlannerContext.create(params=PlannerParams(order_time_limit_s=10.0))
 
     def same(remote, local):
+        assert remote.order_optimal == local.order_optimal
         assert remote.success == local.success and remote.order == local.order, (remote.reason, local.reason)
         if local.success:
             assert (remote.candidate.object_name, remote.candidate.grasp_id) == \
