@@ -115,12 +115,14 @@ def test_stacked_and_touching_objects():
     _check(result, scene)
 
 
-def test_unknown_objects_are_reported_as_unknown_not_as_catalogue_objects():
+@pytest.mark.parametrize("fallback", [False, True])
+def test_unknown_objects_are_reported_as_unknown_not_as_catalogue_objects(fallback):
     scene = Scene([_obj("wangwang", (0.55, -0.1))])
     sphere_c = np.array([0.70, 0.05, TABLE_TOP_Z + 0.045])
     odd_box_c = np.array([0.60, 0.10, TABLE_TOP_Z + 0.02])
     extra = [sphere_mesh(sphere_c, 0.045), box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))]
-    result, _ = _run(scene, extra)
+    params = PerceptionParams(global_registration_fallback=fallback, global_registration_iterations=2000)
+    result, _ = _run(scene, extra, params=params)
     assert [o.name for o in result.objects] == ["wangwang"]
     _check(result, scene)
     centres = np.array([u.centre for u in result.unknown])

@@ -36,6 +36,7 @@ class IcpStage:
 
 
 DEFAULT_STAGES = (IcpStage(0.015, 0.006, 12),)
+_MODEL_FEATURES: dict[tuple, tuple[o3d.geometry.PointCloud, reg.Feature]] = {}  # models never change
 
 
 def _cloud(points: np.ndarray, normals: np.ndarray | None = None) -> o3d.geometry.PointCloud:
@@ -96,14 +97,18 @@ def global_registration(
     """
     if len(scene_points) < 10:
         return np.eye(4)
-    model_cloud = _cloud(model.points, model.normals)
+    key = (model.model.name, model.model.half_extents, model.spacing_m, float(voxel_m))
+    if key not in _MODEL_FEATURES:
+        cloud = _cloud(model.points, model.normals)
+        _MODEL_FEATURES[key] = (cloud, _fpfh(cloud, voxel_m))
+    model_cloud, model_features = _MODEL_FEATURES[key]
     scene_cloud = _cloud(scene_points, scene_normals)
     distance = 1.5 * voxel_m
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         result = reg.registration_ransac_based_on_feature_matching(
             model_cloud,
             scene_cloud,
-            _fpfh(model_cloud, voxel_m),
+            model_features,
             _fpfh(scene_cloud, voxel_m),
             True,
             distance,
