@@ -7,7 +7,9 @@
    BulletBackend in this process); wall seconds per pick and whether picks and fallen agree.
 The sim runs as fast as the CPU allows in both (graph time_scale 1e6, headless time_scale 0).
 
-    python -m od_grasp_planner.ros.graph_benchmark --objects 6 --seeds 0 1 2
+    python -m od_grasp_sim.ros.graph_benchmark --objects 6 --seeds 0 1 2
+
+It lives in od_grasp_sim because it runs the headless loop too (the planner package imports no sim).
 """
 
 from __future__ import annotations
