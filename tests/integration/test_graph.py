@@ -155,3 +155,32 @@ def test_planning_through_the_service_matches_in_process(graph, client_node):
     remote = planner(scene, "od", HOME_JOINTS, excluded_grasps=excluded)
     same(remote, plan_table(scene, "od", HOME_JOINTS, context, excluded_grasps=excluded))
     assert (remote.candidate.object_name, remote.candidate.grasp_id) not in excluded
+
+
+def test_depth_cloud_after_a_reset(graph, client_node):
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import PointCloud2
+
+    from od_grasp_planner.ros.demo import reset_scene
+    from od_grasp_planner.ros.graph_readiness import _wait
+    from od_grasp_planner.ros.msg_conversions import cloud_to_points
+
+    clouds: list[PointCloud2] = []
+    got = threading.Event()
+    sub = client_node.create_subscription(PointCloud2, "/camera/depth/points",
+                                          lambda m: (clouds.append(m), got.set()), qos_profile_sensor_data)
+    try:
+        assert _wait(lambda: sub.get_publisher_count() > 0, 10.0, None)
+        # The sim renders only while someone subscribes; it must also have matched us before the reset.
+        assert _wait(lambda: graph.probe_node().count_subscribers("/camera/depth/points") > 0, 10.0, None)
+        reply = reset_scene(_client(client_node), 2, 5, graph=graph)
+        assert reply.success
+        assert got.wait(20.0), "no point cloud after the reset"
+        cloud = clouds[-1]
+        assert cloud.header.frame_id == "world"
+        points = cloud_to_points(cloud)
+        assert len(points) > 10000
+        on_table = points[(abs(points[:, 0] - 0.65) < 0.2) & (abs(points[:, 1]) < 0.2)]
+        assert len(on_table) > 1000 and on_table[:, 2].max() > 0.04  # the table top and objects above it
+    finally:
+        client_node.destroy_subscription(sub)
