@@ -106,3 +106,20 @@ def test_every_published_scene_plans(context, n):
         assert sorted(plan.order) == sorted(scene.names)
         found += plan.success
     assert found >= 45, f"only {found} of 50 published {n}-object scenes got a grasp"
+
+
+def test_pads_that_would_close_on_the_support_are_not_tried(context):
+    from od_grasp_planner.candidates import closing_region_clear, select_candidates
+
+    # mofang (6 cm cube, bottom at z = 0.185) stands on binggan (a can of radius 3.5 cm). The pads
+    # reach 35 mm beyond the tip: a top grasp with the tip at the cube's centre squeezes the can's
+    # rim too; one 3 cm higher does not.
+    scene = parse_scene_text("binggan 0.60 0.0 0.1025 0 0 0 1\nmofang 0.60 0.0 0.215 0 0 0 1\n", context.catalogue)
+    cands = [c for c in select_candidates(scene, context.catalogue, context.database) if c.object_name == "mofang"]
+    clear = closing_region_clear(cands, scene, context.catalogue)
+    z = np.array([c.world_from_grasp[2, 3] for c in cands])
+    top = np.array([c.approach[2] < -0.99 for c in cands])
+    assert (top & (z < 0.22)).any() and (top & (z > 0.24)).any()
+    assert not clear[top & (z < 0.22)].any()
+    assert clear[top & (z > 0.24)].all()
+    assert not clear[z < 0.19].any()  # every grasp below the cube's centre line reaches the can

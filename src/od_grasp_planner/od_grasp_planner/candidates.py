@@ -10,7 +10,11 @@ pre-grasp ``p = g - approach_distance_m * a``. A candidate is kept when (Zhao et
   most upward (``u ~ z - (z.m) m``): grasps from the object's lower side are dropped;
 - grasp tip and pre-grasp tip are at least ``table_clearance_m`` above the table top, and no
   gripper box (palm, fingers at the grasp's opening) at the grasp or at the pre-grasp overlaps the
-  planner's table box (top at z = TABLE_TOP_Z, 0.50 x 0.50 m around x = 0.65).
+  planner's table box (top at z = TABLE_TOP_Z, 0.50 x 0.50 m around x = 0.65);
+Not a filter here but applied before configuration planning (``closing_region_clear``): [ours]
+the space between the pads must hold no other object, or the fingers would close on that one
+(e.g. on the can a cube rests on). It is applied after the obstruction analysis, so that the
+grasps a stacked object blocks still raise its support's row of the matrix, as in the paper.
 Relative pose score (p = pre-grasp position, the authors' stored grasps being pre-grasps):
 ``S(P) = 1 - |p - (0, 0, 0.1)| + cos(angle(a, (o_x, o_y, 0)))``.
 """
@@ -22,11 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from od_grasp_planner.grasp_database import GraspDatabase, gripper_boxes_batch
-from od_grasp_planner.grasp_stability import boxes_overlap
+from od_grasp_planner.grasp_stability import boxes_overlap, gripper_overlaps_object
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.plan_types import GraspCandidate
-from od_grasp_planner.robot_description import APPROACH_DISTANCE_M
+from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, FINGER_WIDTH_M, FINGERTIP_AHEAD_M
 from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_TOP_Z, Scene
+from od_grasp_planner.transforms import invert_transform
 
 
 @dataclass(frozen=True)
@@ -119,6 +124,61 @@ def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from
         keep[idx[blocked]] = False
     score = 1.0 - np.linalg.norm(pre_pos - np.asarray(params.score_reference_m), axis=1) + np.cos(bearing_angle)
     return keep, score
+
+
+CLOSING_REGION_TOLERANCE_M = 0.005
+
+
+def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, obstacles: list[tuple]) -> np.ndarray:
+    """(K,) bool: the space between the finger pads overlaps an obstacle, so the fingers would
+    close on it (or on both it and the target) instead of the target alone.
+
+    The region is the box swept by the pads while closing, in the tip frame: x within
+    +/- FINGERTIP_AHEAD_M (the pad length), y within +/- opening / 2, z within +/- FINGER_WIDTH_M / 2,
+    each shrunk by CLOSING_REGION_TOLERANCE_M so a neighbour merely touching the target is no block.
+
+    Args:
+        world_from_grasp: (K, 4, 4) tip frames at the grasp.
+        opening: (K,) openings, metres.
+        obstacles: [(shape, half_extents (3,), world_from_obstacle (4, 4))] for the other objects
+            (shape "box" or "cylinder"; unknown clusters as boxes).
+    """
+    k = len(world_from_grasp)
+    blocked = np.zeros(k, dtype=bool)
+    if k == 0 or not obstacles:
+        return blocked
+    half = np.stack([np.full(k, FINGERTIP_AHEAD_M), np.asarray(opening) / 2.0, np.full(k, FINGER_WIDTH_M / 2.0)], 1)
+    half = np.maximum(half - CLOSING_REGION_TOLERANCE_M, 0.0)
+    for shape, half_extents, world_from_obstacle in obstacles:
+        obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp
+        blocked |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
+                                           obstacle_from_grasp[:, :3, :3], half)
+    return blocked
+
+
+def closing_region_clear(candidates: list[GraspCandidate], scene: Scene, catalogue: Catalogue) -> np.ndarray:
+    """(K,) bool: True where the pads close on the candidate's own object alone (see
+    closing_region_blocked), for candidates of any scene objects."""
+    clear = np.ones(len(candidates), dtype=bool)
+    obstacles = _obstacles(scene, catalogue)
+    for name in {c.object_name for c in candidates}:
+        idx = np.array([k for k, c in enumerate(candidates) if c.object_name == name])
+        grasps = np.stack([candidates[k].world_from_grasp for k in idx])
+        opening = np.array([candidates[k].opening_m for k in idx])
+        others = [(shape, half, t) for other, shape, half, t in obstacles if other != name]
+        clear[idx] = ~closing_region_blocked(grasps, opening, others)
+    return clear
+
+
+def _obstacles(scene: Scene, catalogue: Catalogue) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """(name, shape, half_extents, world_from_obstacle) of every scene object and unknown box."""
+    models = [(o, catalogue.get(o.name)) for o in scene.objects if o.name in catalogue]
+    out = [(o.name, m.shape, np.asarray(m.half_extents), o.world_from_object) for o, m in models]
+    for k, (centre, half) in enumerate(scene.unknown):
+        t = np.eye(4)
+        t[:3, 3] = centre
+        out.append((f"unknown_{k}", "box", np.asarray(half, dtype=float), t))
+    return out
 
 
 def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabase,

@@ -316,7 +316,10 @@ class _Run:
             # camera); after a failure the hand may be at the table, so it returns home first.
             fault = "" if delivered else self.go_home(name)
             after = self.observe()
-            r.fallen += [n for n in fallen_objects(scene, after, exclude=name) if n not in r.fallen]
+            new_fallen = fallen_objects(scene, after, exclude=name)
+            if not delivered and name not in after.names:
+                new_fallen.append(name)  # not delivered, yet gone from the table: it fell off
+            r.fallen += [n for n in new_fallen if n not in r.fallen]
             if fault:
                 r.aborted, r.message = after.names, f"robot fault: cannot return home: {fault}"
                 break

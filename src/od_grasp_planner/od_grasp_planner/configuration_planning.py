@@ -44,7 +44,9 @@ class ConfigurationParams:
         approach_min_fraction: least feasible share of the straight approach (reference: 0.7).
         seed: OMPL seed; trial k uses seed + k, so runs repeat exactly.
         max_trials: stop after this many trials in one call (0 = try every candidate).
-        max_trials_per_object: at most this many trials per object (0 = no limit).
+        max_trials_per_object: at most this many trials per object (0 = no limit). Ours, not the
+            paper's: an object whose best few candidates all fail is rarely reachable by the
+            rest, and the order moves on to the next object instead of trying them all.
         opening_margin_m: added to a candidate's opening while moving and approaching (match the
             executor's pre-grasp opening; clear_table opens opening_m + 0.01).
         approach_step_m: tip spacing along straight lines, metres.
@@ -55,7 +57,7 @@ class ConfigurationParams:
     approach_min_fraction: float = 0.7
     seed: int = 0
     max_trials: int = 0
-    max_trials_per_object: int = 0
+    max_trials_per_object: int = 8
     opening_margin_m: float = 0.01
     approach_step_m: float = 0.005
     resolution_rad: float = DEFAULT_RESOLUTION_RAD

@@ -10,6 +10,9 @@ feasible grasp is executed; the caller re-observes and plans again.
 GR: no obstruction analysis and no order: all objects' candidates pooled and sorted by S(P)
 alone; the first feasible one is executed.
 
+Both: candidates already tried and failed in execution (``excluded_grasps``) and candidates whose
+pads would close on another object too (candidates.closing_region_clear) are not tried.
+
 Times are wall-clock seconds per stage. No ROS here: the nodes and the benchmark call this.
 """
 
@@ -20,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from od_grasp_planner.candidates import select_candidates
+from od_grasp_planner.candidates import closing_region_clear, select_candidates
 from od_grasp_planner.collision_model import CollisionModel
 from od_grasp_planner.configuration_planning import ConfigurationParams, plan_configuration
 from od_grasp_planner.grasp_database import GraspDatabase
@@ -170,6 +173,8 @@ def plan_table(
     else:
         attempts = sorted(candidates, key=lambda c: c.score, reverse=True)
     attempts = [c for c in attempts if (c.object_name, c.grasp_id) not in excluded_grasps]
+    clear = closing_region_clear(attempts, scene, context.catalogue)
+    attempts = [c for c, ok in zip(attempts, clear, strict=True) if ok]
     plan.candidates = candidates
 
     t0 = time.perf_counter()

@@ -14,6 +14,8 @@ object, a fixed constraint between the tool tip and that object is added, with i
 to ``grasp_fix_max_force_n`` (default 20 N: twenty times the objects' weight, about what the pads'
 friction holds), so an object held down by others is not torn out. Opening the gripper removes
 it. Success is still decided by physics: the caller lifts and checks that the object rose.
+An object released away from the table (at the drop pose) is removed from the world: it stands
+for the bin, and keeps a dropped object from rolling about the floor for the rest of the run.
 ``grasp_fix_max_force_n = 0`` turns it off (pure friction grasp).
 
 This is the in-process implementation of ``od_grasp_planner.clear_table.RobotBackend``.
@@ -28,7 +30,7 @@ import numpy as np
 import pybullet as p
 
 from od_grasp_planner import robot_description as rd
-from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.scene_files import Scene, is_on_table
 from od_grasp_sim.bullet_world import BulletWorld
 
 DUPLICATE_POINT_RAD = 1e-9
@@ -122,6 +124,7 @@ class BulletBackend:
         self.time_scale = float(time_scale)
         self.config = config
         self._grasp_fix: int | None = None
+        self._grasp_fix_object: str | None = None
 
     # --- time --------------------------------------------------------------------------------
     def _step(self) -> None:
@@ -224,9 +227,13 @@ class BulletBackend:
         """
         if not 0.0 <= width_m <= rd.MAX_OPENING_M + 1e-9:
             raise ValueError(f"gripper width must be within [0, {rd.MAX_OPENING_M}] m, got {width_m}")
+        held = self._grasp_fix_object
         self._release_grasp_fix()
         target = (rd.MAX_OPENING_M - width_m) / 2
         result = self._drive_fingers(np.array([target, target]), self.config.finger_force_n)
+        if held is not None and held in self.world.object_names and not is_on_table(self.world.object_pose(held)):
+            # Released away from the table (the drop pose): it goes into the bin, out of the world.
+            self.world.remove_object(held)
         if result.success and result.stalled:
             return GripperResult(False, "blocked: the fingers stopped before the requested opening",
                                  result.width_m, True, result.contacts)
@@ -259,11 +266,13 @@ class BulletBackend:
             physicsClientId=client,
         )
         p.changeConstraint(self._grasp_fix, maxForce=self.config.grasp_fix_max_force_n, physicsClientId=client)
+        self._grasp_fix_object = name
 
     def _release_grasp_fix(self) -> None:
         if self._grasp_fix is not None:
             p.removeConstraint(self._grasp_fix, physicsClientId=self.world.client)
             self._grasp_fix = None
+        self._grasp_fix_object = None
 
     def _drive_fingers(self, targets: np.ndarray, force_n: float) -> GripperResult:
         cfg, dt = self.config, self.world.time_step
