@@ -28,9 +28,11 @@ JOINT_UPPER = np.array([2.87979, 1.91986, 1.22173, 2.79253, 2.094395, 6.98132])
 JOINT_MAX_VELOCITY = np.array([4.36332, 4.36332, 4.36332, 5.58505, 5.58505, 7.33038])  # rad/s
 LINK_MASSES = (6.215, 3.067, 3.909, 2.944, 1.328, 0.546, 0.137)  # kg
 
-# Home and drop configurations (rad): home as in the authors' simulation; drop = joint 1 at 90 degrees.
+# Home and drop configurations (rad). Home as in the authors' simulation. Drop: joint 1 at 90
+# degrees like theirs, with the arm raised so the tip is at (0, 0.40, 0.37) m pointing down: a held
+# object (up to 0.21 m long) hangs clear of the floor, the base and the table.
 HOME_JOINTS = np.array([0.0, -0.52, 1.13, 0.0, 0.52, 0.0])
-DROP_JOINTS = np.array([np.pi / 2, -0.52, 1.13, 0.0, 0.52, 0.0])
+DROP_JOINTS = np.array([np.pi / 2, 0.0, 0.0, 0.0, 1.2, 0.0])
 
 # Collision boxes per link, (min xyz, max xyz) in the link's own frame (metres), from the
 # ROS-Industrial collision meshes' bounding boxes.
