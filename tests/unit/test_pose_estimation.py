@@ -161,9 +161,11 @@ def test_empty_table_gives_no_objects_and_no_warning():
     assert result.objects == [] and result.unknown == [] and result.warnings == []
 
 
-def test_bad_cloud_shape_raises_value_error():
+def test_bad_cloud_shape_or_camera_raises_value_error():
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         estimate_objects(np.zeros((5, 4)), CAT)
+    with pytest.raises(ValueError, match="camera_position"):
+        estimate_objects(np.zeros((5, 3)), CAT, camera_position=[0.0, 1.0])
 
 
 def test_same_seed_same_result():

@@ -129,11 +129,13 @@ def estimate_objects(
     Returns:
         PerceptionResult; objects in acceptance order (best explained first).
     Raises:
-        ValueError: ``points_world`` is not an (N, 3) array.
+        ValueError: ``points_world`` is not an (N, 3) array, or ``camera_position`` is not a 3-vector.
     """
     start = time.perf_counter()
     params = params or PerceptionParams()
     camera = np.asarray(camera_position if camera_position is not None else params.camera_position_m, dtype=float)
+    if camera.shape != (3,) or not np.all(np.isfinite(camera)):
+        raise ValueError(f"camera_position must be three finite numbers (world frame, metres), got {camera_position!r}")
     o3d.utility.random.seed(int(seed))
     result = PerceptionResult()
 
