@@ -43,7 +43,7 @@ from od_perception.object_models import ModelCloud, signed_distance
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import Hypothesis
 from od_perception.registration import refine_pose_icp
-from od_perception.symmetry import canonical_rotation, rotation_error_modulo_symmetry
+from od_perception.symmetry import canonical_rotations, rotation_error_modulo_symmetry
 from od_perception.visibility import RangeImage
 
 _ICP_SOURCE_DISTANCE_M = 0.02  # observed points farther from the initial surface are not registered
@@ -213,16 +213,14 @@ def _is_duplicate(model: ObjectModel, pose: np.ndarray, seen: list[np.ndarray]) 
 
 def _distinct(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> list[Hypothesis]:
     """One guess per model, centre cell of ``_MERGE_CELL_M`` and canonical orientation cell."""
-    keys = set()
     out = []
-    for h in hypotheses:
-        model = scorer.models[h.name].model
-        rot = canonical_rotation(model, h.world_from_object[:3, :3])
-        key = (h.name, *np.round(h.world_from_object[:3, 3] / _MERGE_CELL_M).astype(int),
-               *np.round(rot.ravel() / _MERGE_ROTATION).astype(int))
-        if key not in keys:
-            keys.add(key)
-            out.append(h)
+    for name in dict.fromkeys(h.name for h in hypotheses):
+        hyps = [h for h in hypotheses if h.name == name]
+        poses = np.array([h.world_from_object for h in hyps])
+        canon = canonical_rotations(scorer.models[name].model, poses[:, :3, :3]).reshape(len(hyps), 9)
+        keys = np.hstack([np.round(poses[:, :3, 3] / _MERGE_CELL_M), np.round(canon / _MERGE_ROTATION)])
+        _, first = np.unique(keys.astype(np.int64), axis=0, return_index=True)
+        out += [hyps[i] for i in sorted(first)]
     return out
 
 

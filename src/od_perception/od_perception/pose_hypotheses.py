@@ -29,7 +29,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_perception.perception_params import PerceptionParams
-from od_perception.symmetry import canonical_rotation
+from od_perception.symmetry import canonical_rotations
 
 _PLANE_RMS_M = 0.0015  # a segment this flat (RMS off its plane) is a plane
 _CIRCLE_RMS_M = 0.002  # a segment this close (RMS) to its fitted circle is a cylinder side
@@ -295,8 +295,9 @@ def _dedupe_box(model: ObjectModel, poses: list[np.ndarray]) -> list[np.ndarray]
     """Drop guesses equal to an earlier one up to the box's symmetry (centre within 1 mm)."""
     if len(poses) < 2:
         return poses
-    keys = np.array([np.concatenate([p[:3, 3] / 1e-3, canonical_rotation(model, p[:3, :3]).ravel() / 1e-3])
-                     for p in poses])
+    stacked = np.array(poses)
+    canon = canonical_rotations(model, stacked[:, :3, :3]).reshape(len(poses), 9)
+    keys = np.hstack([stacked[:, :3, 3], canon]) / 1e-3
     _, first = np.unique(np.round(keys).astype(np.int64), axis=0, return_index=True)
     return [poses[i] for i in sorted(first)]
 

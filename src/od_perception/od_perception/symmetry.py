@@ -71,22 +71,26 @@ def rotation_error_modulo_symmetry(model: ObjectModel, r_est: np.ndarray, r_true
 
 def canonical_rotation(model: ObjectModel, rotation: np.ndarray) -> np.ndarray:
     """The canonical representative (3x3) of ``rotation``'s symmetry class for ``model``."""
-    rotation = np.asarray(rotation, dtype=float)
+    return canonical_rotations(model, np.asarray(rotation, dtype=float)[None])[0]
+
+
+def canonical_rotations(model: ObjectModel, rotations: np.ndarray) -> np.ndarray:
+    """Canonical representatives (P, 3, 3) of (P, 3, 3) rotations of ``model`` (vectorised)."""
+    rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
     if model.shape == "cylinder":
-        axis = rotation[:, 2] / np.linalg.norm(rotation[:, 2])
-        if axis[2] < 0:
-            axis = -axis
-        reference = np.array([0.0, 0.0, 1.0]) if axis[2] < np.sqrt(0.5) else np.array([1.0, 0.0, 0.0])
-        x = reference - np.dot(reference, axis) * axis
-        if np.linalg.norm(x) < 1e-9:  # reference parallel to the axis: cannot happen with the rule above
-            x = np.cross(axis, [0.0, 1.0, 0.0])
-        x /= np.linalg.norm(x)
-        return np.column_stack([x, np.cross(axis, x), axis])
-    candidates = rotation @ box_symmetry_rotations(np.asarray(model.half_extents))
-    zz, xx = candidates[:, 2, 2], candidates[:, 0, 0]
-    best_z = zz >= zz.max() - _TIE_TOLERANCE
-    score = np.where(best_z, xx, -np.inf)
-    return candidates[int(np.argmax(score))]
+        axis = rotations[:, :, 2] / np.linalg.norm(rotations[:, :, 2], axis=1, keepdims=True)
+        axis = np.where(axis[:, 2:3] < 0, -axis, axis)
+        # World z for an axis tilted more than 45 degrees from vertical, world x otherwise: never
+        # parallel to the axis.
+        reference = np.where(axis[:, 2:3] < np.sqrt(0.5), [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+        x = reference - np.sum(reference * axis, axis=1, keepdims=True) * axis
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        return np.stack([x, np.cross(axis, x), axis], axis=2)
+    candidates = rotations[:, None] @ box_symmetry_rotations(np.asarray(model.half_extents))[None]
+    zz, xx = candidates[:, :, 2, 2], candidates[:, :, 0, 0]
+    best_z = zz >= zz.max(axis=1, keepdims=True) - _TIE_TOLERANCE
+    pick = np.argmax(np.where(best_z, xx, -np.inf), axis=1)
+    return candidates[np.arange(len(rotations)), pick]
 
 
 def canonical_transform(model: ObjectModel, world_from_object: np.ndarray) -> np.ndarray:
