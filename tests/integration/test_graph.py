@@ -173,9 +173,11 @@ def test_depth_cloud_after_a_reset(graph, client_node):
         assert _wait(lambda: sub.get_publisher_count() > 0, 10.0, None)
         # The sim renders only while someone subscribes; it must also have matched us before the reset.
         assert _wait(lambda: graph.probe_node().count_subscribers("/camera/depth/points") > 0, 10.0, None)
-        reply = reset_scene(_client(client_node), 2, 5, graph=graph)
-        assert reply.success
-        assert got.wait(20.0), "no point cloud after the reset"
+        for _ in range(3):  # the sim renders only for matched subscribers, and matching takes a moment
+            assert reset_scene(_client(client_node), 2, 5, graph=graph).success
+            if got.wait(5.0):
+                break
+        assert got.is_set(), "no point cloud after a reset"
         cloud = clouds[-1]
         assert cloud.header.frame_id == "world"
         points = cloud_to_points(cloud)

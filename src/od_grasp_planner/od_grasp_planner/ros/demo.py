@@ -50,10 +50,9 @@ class GraphClient:
 
 def wait_future(future, timeout_s: float, graph: Bringup | None = None, what: str = "reply"):
     """Wait for a future; RuntimeError on the deadline or when a node of ``graph`` died."""
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
     deadline = time.monotonic() + timeout_s
-    while not done.wait(0.1):
+    while not future.done():  # polled: a done-callback would need the (possibly busy) executor
+        time.sleep(0.01)
         if graph is not None and graph.dead():
             raise RuntimeError("; ".join(graph.death_report(n, 15) for n in graph.dead()))
         if time.monotonic() > deadline:

@@ -188,10 +188,9 @@ class RosRobotBackend:
     # --- goals ----------------------------------------------------------------------------------
     def _wait(self, future, deadline: float, client: ActionClient, name: str) -> str:
         """'' when the future completed; else why not (deadline, server gone, cancel requested)."""
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
         last_check = time.monotonic()
-        while not done.wait(0.02):
+        while not future.done():  # polled: a done-callback would need the (possibly busy) executor
+            time.sleep(0.005)
             now = time.monotonic()
             if now > deadline:
                 return f"{name} did not answer within its deadline"

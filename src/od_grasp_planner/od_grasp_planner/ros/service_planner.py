@@ -8,7 +8,7 @@ than the executor threads that spin ``node``.
 
 from __future__ import annotations
 
-import threading
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -43,9 +43,10 @@ class ServicePlanner:
                                          start_joints=np.asarray(start_q, dtype=float).tolist(),
                                          excluded_grasps=[f"{name}/{gid}" for name, gid in sorted(excluded_grasps)])
         future = self.client.call_async(request)
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(self.timeout_s):
+        deadline = time.monotonic() + self.timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.002)
+        if not future.done():
             self.client.remove_pending_request(future)
             raise PlannerUnavailable(f"planning service {self.service} did not answer within {self.timeout_s:.0f} s")
         response = future.result()
