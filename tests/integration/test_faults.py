@@ -68,6 +68,26 @@ def test_plan_on_an_empty_table_and_unknown_method(graph, client_node):
     assert not reply.success and "unknown method 'astar'" in reply.message
 
 
+def test_plan_with_nan_or_unknown_input_then_success(graph, client_node):
+    from od_grasp_planner.robot_description import HOME_JOINTS
+    from od_interfaces_py.msg import ObjectPose, ObjectPoseArray
+    from od_interfaces_py.srv import PlanClearTable
+
+    def request(name="leshi", x=0.65, start=()):
+        objects = ObjectPoseArray(objects=[ObjectPose(name=name)])
+        objects.header.frame_id = "world"
+        pose = objects.objects[0].pose
+        pose.position.x, pose.position.z, pose.orientation.w = x, 0.07, 1.0
+        return PlanClearTable.Request(method="od", use_given_objects=True, objects=objects, start_joints=list(start))
+
+    for req, expected in ((request(x=float("nan")), "NaN"), (request(name="teapot"), "unknown object 'teapot'"),
+                          (request(start=[0.0, float("nan"), 0, 0, 0, 0]), "start_joints must be 6 finite numbers")):
+        reply = _call(client_node, PlanClearTable, "/od/plan_clear_table", req)
+        assert not reply.success and expected in reply.message, reply.message
+    reply = _call(client_node, PlanClearTable, "/od/plan_clear_table", request(start=HOME_JOINTS.tolist()))
+    assert reply.plan.method == "od" and reply.plan.obstruction.row_names == ["leshi"], reply.message
+
+
 def test_plan_before_any_objects_arrive(node_processes, client_node):
     from od_grasp_planner.ros.graph_readiness import wait_for_graph
     from od_interfaces_py.srv import PlanClearTable
