@@ -126,7 +126,7 @@ def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from
     return keep, score
 
 
-CLOSING_REGION_TOLERANCE_M = 0.005
+CLOSING_REGION_MARGIN_M = 0.002
 
 
 def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, obstacles: list[tuple]) -> np.ndarray:
@@ -135,7 +135,8 @@ def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, ob
 
     The region is the box swept by the pads while closing, in the tip frame: x within
     +/- FINGERTIP_AHEAD_M (the pad length), y within +/- opening / 2, z within +/- FINGER_WIDTH_M / 2,
-    each shrunk by CLOSING_REGION_TOLERANCE_M so a neighbour merely touching the target is no block.
+    each grown by CLOSING_REGION_MARGIN_M: a pad that only grazes a wider object below the target
+    (a can on a wider can) stops on that one.
 
     Args:
         world_from_grasp: (K, 4, 4) tip frames at the grasp.
@@ -148,7 +149,7 @@ def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, ob
     if k == 0 or not obstacles:
         return blocked
     half = np.stack([np.full(k, FINGERTIP_AHEAD_M), np.asarray(opening) / 2.0, np.full(k, FINGER_WIDTH_M / 2.0)], 1)
-    half = np.maximum(half - CLOSING_REGION_TOLERANCE_M, 0.0)
+    half = half + CLOSING_REGION_MARGIN_M
     for shape, half_extents, world_from_obstacle in obstacles:
         obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp
         blocked |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
