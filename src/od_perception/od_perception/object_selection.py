@@ -3,14 +3,16 @@
 Score of model m at pose T (counts of points, the observed cloud and the model samples having about
 the same spacing):
 
-    score = n_in - w (n_free + n_below + n_overlap)
+    score = n_in - w (n_free + n_below + n_overlap + n_inside)
 
 - n_in: observed points not yet claimed by an accepted object whose distance to the posed surface
   is below ``inlier_distance_m`` (exact primitive distance, object_models.signed_distance);
 - n_free: camera-facing model samples where the camera saw through (visibility.RangeImage), or
   saw nothing at all when ``unobserved_is_free`` (a simulated camera returns every surface in range);
 - n_below: camera-facing samples more than the visibility tolerance below the table plane;
-- n_overlap: model samples inside an already accepted object by more than that tolerance.
+- n_overlap: model samples inside an already accepted object by more than that tolerance;
+- n_inside: observed points inside the posed solid by more than that tolerance (the camera cannot
+  see into an object: the hypothesis passes through something that was seen).
 
 fitness = n_supported / (n_supported + n_free + n_below); inlier RMSE over the inliers (metres).
 
@@ -54,6 +56,7 @@ _DUPLICATE_DISTANCE_M = 0.003
 _DUPLICATE_ANGLE_DEG = 3.0
 _MAX_ATTEMPTS_PER_K = 3
 _LAZY_RATIO = 0.8
+_CONFLICT_RATIO = 0.9
 _REREFINE_FRACTION = 0.1
 
 
@@ -98,6 +101,7 @@ class HypothesisScorer:
         self.camera = range_image.camera
         self.claimed = np.zeros(len(points), dtype=bool)
         self.accepted: list[Selected] = []
+        self.candidates: dict[str, list[_Candidate]] = {}  # every ranked guess, by model
 
     def local_points(self, name: str, world_from_object: np.ndarray) -> np.ndarray:
         """Indices of observed points within the model's bounding sphere (+ 1 cm) of its centre."""
@@ -116,8 +120,10 @@ class HypothesisScorer:
         cloud = self.models[name]
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
         idx = self.local_points(name, world_from_object)
-        dist = cloud.distance((self.points[idx] - t) @ rot) if len(idx) else np.zeros(0)
+        signed = signed_distance(cloud.model, (self.points[idx] - t) @ rot) if len(idx) else np.zeros(0)
+        dist = np.abs(signed)
         inlier = (dist < p.inlier_distance_m) & ~self.claimed[idx]
+        n_inside = int(np.sum(signed < -p.visibility_tolerance_m))
         n_in = int(inlier.sum())
         rmse = float(np.sqrt(np.mean(dist[inlier] ** 2))) if n_in else np.inf
         visible, _ = cloud.visible_samples(world_from_object, self.camera, stride)
@@ -135,7 +141,7 @@ class HypothesisScorer:
                 inside = signed_distance(self.models[other.name].model, (samples - o[:3, 3]) @ o[:3, :3])
                 n_overlap += stride * int(np.sum(inside < -p.visibility_tolerance_m))
         fitness = n_sup / max(n_sup + n_free + n_below, 1)
-        score = n_in - p.violation_weight * stride * (n_free + n_below) - p.violation_weight * n_overlap
+        score = n_in - p.violation_weight * (stride * (n_free + n_below) + n_overlap + n_inside)
         return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
 
     def rank(self, name: str, poses: np.ndarray, stride: int) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -152,8 +158,10 @@ class HypothesisScorer:
         hyp = np.repeat(np.arange(m), counts)
         # Object-frame coordinates R^T (p - t), hypothesis by hypothesis in one batched product.
         local = np.matmul((self.points[idx] - t[hyp])[:, None, :], rot[hyp])[:, 0, :]
-        near = cloud.distance(local) < p.inlier_distance_m
+        signed = signed_distance(cloud.model, local)
+        near = np.abs(signed) < p.inlier_distance_m
         n_in = np.bincount(hyp[near & ~self.claimed[idx]], minlength=m)
+        n_inside = np.bincount(hyp[signed < -p.visibility_tolerance_m], minlength=m)
         inliers = np.split(idx[near], np.cumsum(np.bincount(hyp[near], minlength=m))[:-1])
         rot_t = np.transpose(rot, (0, 2, 1))
         samples = np.matmul(cloud.points[::stride][None], rot_t) + t[:, None, :]
@@ -170,7 +178,7 @@ class HypothesisScorer:
             inside = signed_distance(self.models[other.name].model, (flat - o[:3, 3]) @ o[:3, :3])
             violations += np.bincount(np.repeat(np.arange(m), samples.shape[1])[inside < -p.visibility_tolerance_m],
                                       minlength=m)
-        return n_in - p.violation_weight * stride * violations, inliers
+        return n_in - p.violation_weight * (stride * violations + n_inside), inliers
 
     def is_acceptable(self, ev: Evaluation) -> bool:
         p = self.params
@@ -180,6 +188,13 @@ class HypothesisScorer:
         """Record an accepted object and claim the observed points it explains."""
         self.accepted.append(Selected(name, world_from_object, ev))
         self.claimed[ev.local_index[ev.local_distance < self.params.explained_distance_m]] = True
+
+    def recompute_claims(self) -> None:
+        """Claims of the currently accepted objects only (after one was removed or replaced)."""
+        self.claimed[:] = False
+        for sel in self.accepted:
+            ev = sel.evaluation
+            self.claimed[ev.local_index[ev.local_distance < self.params.explained_distance_m]] = True
 
     def refine(self, name: str, world_from_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """ICP of the unclaimed observed points near the hypothesis onto the model: the refined
@@ -288,6 +303,8 @@ def select_objects(
 ) -> list[Selected]:
     """Greedy hypothesis selection (see module docstring); returns the accepted objects in order."""
     by_model = _rank(scorer, hypotheses)
+    for name, candidates in by_model.items():
+        scorer.candidates.setdefault(name, []).extend(candidates)
     limit = len(scorer.accepted) + (max_objects if max_objects is not None else len(by_model))
     while by_model and len(scorer.accepted) < limit:
         best = _best_this_round(scorer, by_model)
@@ -297,3 +314,31 @@ def select_objects(
         scorer.accept(name, pose, ev)
         del by_model[name]
     return scorer.accepted
+
+
+def revise_conflicts(scorer: HypothesisScorer) -> int:
+    """Second look at each accepted object in the context of all the others.
+
+    An object whose score, re-evaluated with every other accepted object's claims and volume,
+    falls below ``_CONFLICT_RATIO`` of the score it was accepted with (it took points or space that
+    a later object explains better, e.g. a long can standing in for a short one by reaching into the
+    box below it) is selected again among its own and the unused models' guesses; the better of
+    the two stays. Returns how many objects were replaced.
+    """
+    replaced = 0
+    for i in range(len(scorer.accepted)):
+        current = scorer.accepted.pop(i)
+        scorer.recompute_claims()
+        in_context = scorer.evaluate(current.name, current.world_from_object)
+        keep = Selected(current.name, current.world_from_object, current.evaluation)
+        if in_context.score < _CONFLICT_RATIO * current.evaluation.score:
+            used = {s.name for s in scorer.accepted}
+            pool = {n: c for n, c in scorer.candidates.items() if n not in used}
+            best = _best_this_round(scorer, pool)
+            if best is not None and best[0].score > in_context.score:
+                keep = Selected(best[1], best[2], best[0])
+                replaced += keep.name != current.name or not np.allclose(keep.world_from_object,
+                                                                         current.world_from_object)
+        scorer.accepted.insert(i, keep)
+        scorer.recompute_claims()
+    return replaced

@@ -8,6 +8,8 @@ points (N, 3), world frame, metres
  -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
+ -> each accepted object is re-scored against all the others; one that conflicts with later ones
+    is selected again among its own and the unused models' guesses (revise_conflicts)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
@@ -41,7 +43,7 @@ from od_perception.cloud_preprocessing import (
     voxel_downsample,
 )
 from od_perception.object_models import model_clouds
-from od_perception.object_selection import HypothesisScorer, Selected, select_objects
+from od_perception.object_selection import HypothesisScorer, Selected, revise_conflicts, select_objects
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
@@ -181,6 +183,8 @@ def estimate_objects(
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
+    if revise_conflicts(scorer):
+        explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)
     selected: list[Selected] = scorer.accepted
