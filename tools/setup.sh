@@ -50,6 +50,7 @@ IF_HASH=$( (find src/od_interfaces_py -type f -print0 | sort -z | xargs -0 cat; 
 if ! stamp_ok interfaces "$IF_HASH"; then
   log "building od_interfaces_py (rosidl, cmake)"
   rm -rf build/od_interfaces_py
+  mkdir -p build
   AMENT_PREFIX_PATH=$V PATH=$V/bin:$PATH cmake -S src/od_interfaces_py -B build/od_interfaces_py \
     -DCMAKE_PREFIX_PATH="$V" -DCMAKE_INSTALL_PREFIX="$V" -DPython3_EXECUTABLE="$V/bin/python" \
     -DBUILD_TESTING=OFF > build/od_interfaces_py.log 2>&1 \
