@@ -12,16 +12,16 @@ from __future__ import annotations
 import inspect
 import threading
 import traceback
+from dataclasses import replace
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from od_grasp_planner.clear_table import ClearTableParams, clear_table
-from od_grasp_planner.configuration_planning import ConfigurationParams
-from od_grasp_planner.pipeline import METHODS, STAGES, PlannerContext, PlannerParams
+from od_grasp_planner.pipeline import METHODS, STAGES, PlannerContext
 from od_grasp_planner.ros.node_runtime import run_node
-from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, planner_params
 from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
 from od_grasp_planner.ros.service_planner import PlannerUnavailable, ServicePlanner
 from od_interfaces_py.action import ClearTable
@@ -126,9 +126,9 @@ class ExecutorNode(Node):
         missing = b.wait_ready()
         if missing:
             return self._end(goal_handle, result, "cannot start: missing " + ", ".join(missing), "abort")
-        self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
-            planning_time_limit_s=p.planning_time_limit_s, seed=p.seed))
-        loop = ClearTableParams(lift_m=p.lift_m, speed_fraction=p.speed_fraction)
+        self.planner.params = planner_params(p.order_time_limit_s, planning_time_limit_s=p.planning_time_limit_s,
+                                             seed=p.seed)
+        loop = replace(ClearTableParams(), lift_m=p.lift_m, speed_fraction=p.speed_fraction)
         hook = {}
         if PLANNER_HOOK and p.planning == "service" and self.service_planner.available(min(2.0, p.server_wait_s)):
             hook = {PLANNER_HOOK: self.service_planner}

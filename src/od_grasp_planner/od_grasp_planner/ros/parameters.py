@@ -131,3 +131,15 @@ def default_params_file(package: str, node_name: str) -> Path | None:
         return package_data_path(package, "config", f"{node_name}.yaml")
     except FileNotFoundError:
         return None
+
+
+def planner_params(order_time_limit_s: float, **configuration):
+    """pipeline.PlannerParams from the core's defaults with the nodes' parameters applied (so a
+    default changed in the core reaches the nodes too)."""
+    from dataclasses import replace
+
+    from od_grasp_planner.pipeline import PlannerParams
+
+    base = PlannerParams()
+    configuration_params = replace(base.configuration, **configuration)
+    return replace(base, order_time_limit_s=order_time_limit_s, configuration=configuration_params)

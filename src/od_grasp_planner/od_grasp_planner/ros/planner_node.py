@@ -18,12 +18,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from od_grasp_planner.configuration_planning import ConfigurationParams
-from od_grasp_planner.pipeline import METHODS, PlannerContext, PlannerParams, plan_table
+from od_grasp_planner.pipeline import METHODS, PlannerContext, plan_table
 from od_grasp_planner.ros import msg_conversions as mc
 from od_grasp_planner.ros.markers import plan_markers
 from od_grasp_planner.ros.node_runtime import run_node
-from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, planner_params
 from od_interfaces_py.msg import GraspPlan, ObjectPoseArray
 from od_interfaces_py.srv import PlanClearTable
 
@@ -115,8 +114,9 @@ class PlannerNode(Node):
             scene, start_q, excluded = self._inputs(request)
             with self._lock:
                 p = self.params
-                self.planner.params = PlannerParams(p.order_time_limit_s, ConfigurationParams(
-                    planning_time_limit_s=p.planning_time_limit_s, seed=p.seed, max_trials=p.max_trials))
+                self.planner.params = planner_params(
+                    p.order_time_limit_s, planning_time_limit_s=p.planning_time_limit_s, seed=p.seed,
+                    max_trials=p.max_trials)
                 plan = plan_table(scene, request.method, start_q, self.planner, excluded_grasps=excluded)
         except ValueError as exc:
             response.message = f"cannot plan: {exc}"
