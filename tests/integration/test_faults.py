@@ -234,3 +234,20 @@ def test_killed_sim_node_ends_the_goal_naming_what_is_missing_then_recovers(grap
     status, result = _action(client_node, ClearTable, "/od/clear_table", ClearTable.Goal(method="od", max_picks=1),
                              timeout_s=120.0)
     assert len(result.picked) == 1, result.message
+
+
+def test_bringup_reports_a_node_that_cannot_start(tmp_path, ros_domain_id):
+    from od_grasp_planner.ros.bringup import Bringup, BringupError, load_system_config
+
+    params = tmp_path / "bad_planner.yaml"
+    params.write_text("planner_node:\n  ros__parameters:\n    order_time_limit_s: -1.0\n")
+    system = tmp_path / "system.yaml"
+    system.write_text(f"startup_timeout_s: 30\nnodes:\n  planner_node:\n    module: od_grasp_planner.ros.planner_node\n"
+                      f"    params_file: {params}\n    services: [/bad/plan]\n")
+    graph = Bringup(load_system_config(system), ros_domain_id + 1, tmp_path / "logs")
+    with pytest.raises(BringupError) as info:
+        graph.start()
+    message = str(info.value)
+    assert "planner_node exited with code 2" in message
+    assert "order_time_limit_s" in message and "cannot start" in message
+    assert graph.processes and all(not p.is_running() for p in graph.processes.values())  # stopped after the error
