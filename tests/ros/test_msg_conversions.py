@@ -166,8 +166,10 @@ def test_plan_to_msg():
         order=["leshi", "box"], order_cost=0.25, order_optimal=True, candidate=candidate,
         q_pregrasp=path[-1], q_grasp=path[-1] + 0.01, path_to_pregrasp=path, approach_path=path[-1:] + [[0.0], [0.01]],
         trials=3, num_candidates=12, timings_s={"candidates": 0.1, "obstruction": 0.2, "total": 0.5},
+        attempts=[("box", 2, "pre-grasp out of reach"), ("leshi", 9, "no path"), ("leshi", 7, "feasible")],
     )
     msg = mc.plan_to_msg(plan)
+    assert mc.msg_to_plan(msg).attempts == plan.attempts
     assert msg.method == "od" and msg.success and msg.order == ["leshi", "box"]
     rows, cols, m = mc.obstruction_from_msg(msg)
     assert rows == ["leshi", "box"] and cols == ["leshi", "box", "unknown"]
@@ -198,6 +200,7 @@ def test_plan_round_trip_through_the_message():
         candidate=candidate, q_pregrasp=path[-1],
         q_grasp=approach[-1], path_to_pregrasp=path, approach_path=approach, trials=3, num_candidates=12,
         timings_s={"candidates": 0.1, "obstruction": 0.2, "order": 0.01, "configuration": 0.3, "total": 0.61},
+        attempts=[("leshi", 7, "feasible")],
     )
     back = mc.msg_to_plan(mc.plan_to_msg(plan))
     assert (back.method, back.success, back.reason, back.order, back.names) == ("od", True, "grasp leshi",

@@ -4,6 +4,7 @@ One cycle: observe the table -> plan (OD or GR, pipeline.py) -> open the gripper
 path to the pre-grasp -> straight approach -> close until the fingers stall -> lift straight up ->
 re-observe and verify the object rose with the hand -> carry to the drop pose, release; the next
 cycle starts from there. After a failed grasp the hand opens and the arm returns home first.
+Grasps found out of reach (no IK solution) are not tried again while their object has not moved.
 After each cycle the fallen-object rule compares the observation before the cycle with the one
 after it. The loop ends when the table is empty (success), when no feasible grasp remains
 (the objects left are "aborted"), on cancel, or on a robot fault.
@@ -26,7 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from od_grasp_planner.configuration_planning import plan_retreat, plan_to_joints
+from od_grasp_planner.configuration_planning import OUT_OF_REACH, plan_retreat, plan_to_joints
 from od_grasp_planner.kinematics import forward_kinematics
 from od_grasp_planner.motion_planning import plan_cartesian_line, time_parameterise
 from od_grasp_planner.pipeline import STAGES, PlannerContext, TablePlan, plan_table
@@ -148,13 +149,31 @@ def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> l
 class _Run:
     """State of one clear-table run (keeps clear_table() itself short)."""
 
-    def __init__(self, observe, backend, context, method, params, feedback, should_cancel):
+    def __init__(self, observe, backend, context, method, params, feedback, should_cancel, planner):
         self.observe, self.backend, self.context, self.method = observe, backend, context, method
+        self.planner = planner
         self.params, self.feedback, self.should_cancel = params, feedback, should_cancel
         self.result = ClearTableResult()
         self.cycle = 0
         self.excluded: set[tuple[str, int]] = set()
+        self.out_of_reach: dict[tuple[str, int], np.ndarray] = {}
         self.failures: dict[str, int] = {}
+
+    def remember_out_of_reach(self, scene: Scene, plan: TablePlan) -> None:
+        """Grasps that had no IK solution, with their object's pose at the time."""
+        for name, grasp_id, reason in plan.attempts:
+            if reason == OUT_OF_REACH:
+                self.out_of_reach[(name, grasp_id)] = scene.get(name).pose
+
+    def still_out_of_reach(self, scene: Scene) -> set[tuple[str, int]]:
+        """Grasps known to be out of reach whose object has not moved since (1 mm, 0.01 rad):
+        inverse kinematics depends on nothing else, so trying them again is a wasted trial."""
+        now = {o.name: o.pose for o in scene.objects}
+        return {
+            key for key, pose in self.out_of_reach.items()
+            if key[0] in now and np.abs(now[key[0]][:3] - pose[:3]).max() < 1e-3
+            and abs(abs(float(np.dot(now[key[0]][3:], pose[3:]))) - 1.0) < 1e-5
+        }
 
     def say(self, stage: str, name: str = "", message: str = "") -> None:
         if self.feedback is not None:
@@ -295,8 +314,9 @@ class _Run:
                 break
             self.cycle += 1
             self.say("plan", "", f"{len(scene.objects)} objects: {', '.join(scene.names)}")
-            plan = plan_table(scene, self.method, self.backend.joint_positions(), self.context,
-                              excluded_grasps=self.excluded)
+            plan = self.planner(scene, self.method, self.backend.joint_positions(), self.context,
+                                excluded_grasps=self.excluded | self.still_out_of_reach(scene))
+            self.remember_out_of_reach(scene, plan)
             r.plans.append(plan)
             r.trials += plan.trials
             for k, v in plan.timings_s.items():
@@ -340,13 +360,17 @@ def clear_table(
     params: ClearTableParams | None = None,
     feedback: Feedback | None = None,
     should_cancel: Callable[[], bool] | None = None,
+    planner: Callable[..., TablePlan] = plan_table,
 ) -> ClearTableResult:
     """Clear the table (see the module docstring). ``feedback(stage, object, picked, cycle, message)``
-    is called at every stage; ``should_cancel()`` is polled between cycles.
+    is called at every stage; ``should_cancel()`` is polled between cycles. ``planner`` is called as
+    ``plan_table(scene, method, start_q, context, excluded_grasps=...)``; the executor node passes
+    one that asks the planner node's service.
 
     Raises:
         ValueError: an unknown method (before anything moves).
     """
     if method not in ("od", "gr"):
         raise ValueError(f"unknown method {method!r}; expected 'od' or 'gr'")
-    return _Run(observe, backend, context, method, params or ClearTableParams(), feedback, should_cancel).run()
+    run = _Run(observe, backend, context, method, params or ClearTableParams(), feedback, should_cancel, planner)
+    return run.run()

@@ -35,6 +35,9 @@ from od_grasp_planner.robot_description import MAX_OPENING_M
 _EMPTY = np.zeros((0, 6))
 
 
+OUT_OF_REACH = "pre-grasp out of reach (no IK solution within the joint limits)"
+
+
 @dataclass
 class ConfigurationParams:
     """Settings of grasp configuration planning.
@@ -94,7 +97,7 @@ def _try_candidate(
     pregrasp = candidate.world_from_pregrasp
     solutions = inverse_kinematics(pregrasp, q_ref=start_q)
     if len(solutions) == 0:
-        return None, None, None, "pre-grasp out of reach (no IK solution within the joint limits)"
+        return None, None, None, OUT_OF_REACH
     reasons = []
     for q_pre in solutions:
         if not is_valid_fn(q_pre):

@@ -86,6 +86,7 @@ class TablePlan:
     path_to_pregrasp: np.ndarray | None = None
     approach_path: np.ndarray | None = None
     trials: int = 0
+    attempts: list[tuple[str, int, str]] = field(default_factory=list)
     num_candidates: int = 0
     timings_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
 
@@ -182,6 +183,7 @@ def plan_table(
     result = plan_configuration(attempts, start_q, context.collision_model, context.params.configuration)
     plan.timings_s["configuration"] = time.perf_counter() - t0
     plan.trials = int(result.trials)
+    plan.attempts = list(result.attempts)
     plan.success = bool(result.success)
     if result.success:
         plan.candidate = result.candidate

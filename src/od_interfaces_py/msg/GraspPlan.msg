@@ -9,6 +9,9 @@ bool order_optimal                # true when branch and bound proved the order 
 ObstructionMatrix obstruction     # matrix M (empty for "gr")
 GraspConfig[] grasps              # feasible grasp(s) found, the first is the one to execute
 uint32 trials                     # motion-planning trials spent (IK + path + approach attempts)
+string[] attempt_objects          # per trial, in order: the object of the candidate tried
+int32[] attempt_grasp_ids         # per trial: the candidate's grasp id in that object's database
+string[] attempt_results          # per trial: "feasible" or why not (e.g. "pre-grasp out of reach ...")
 uint32 num_candidates             # candidates considered after filtering
 StageTimings timings              # seconds per stage
 trajectory_msgs/JointTrajectory pregrasp_trajectory  # collision-free path from the current joints to the first grasp's pre-grasp, radians, time_from_start in seconds

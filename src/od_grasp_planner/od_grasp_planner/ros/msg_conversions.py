@@ -318,6 +318,9 @@ def plan_to_msg(plan, stamp: Time | None = None, speed_fraction: float = DEFAULT
         msg.obstruction.column_names = names + [UNKNOWN_COLUMN] if m.shape[1] == len(names) + 1 else names
         msg.obstruction.values = m.reshape(-1).tolist()
     msg.trials = int(plan.trials)
+    msg.attempt_objects = [a[0] for a in plan.attempts]
+    msg.attempt_grasp_ids = [int(a[1]) for a in plan.attempts]
+    msg.attempt_results = [a[2] for a in plan.attempts]
     msg.num_candidates = int(plan.num_candidates)
     t = plan.timings_s or {}
     for key in ("candidates", "obstruction", "order", "configuration", "total"):
@@ -367,6 +370,8 @@ def msg_to_plan(msg: GraspPlan, reason: str | None = None):
                      names=rows, matrix=matrix if rows else None, order=list(msg.order),
                      order_cost=float(msg.order_cost), order_optimal=bool(msg.order_optimal),
                      trials=int(msg.trials), num_candidates=int(msg.num_candidates),
+                     attempts=list(zip(msg.attempt_objects, (int(g) for g in msg.attempt_grasp_ids),
+                                       msg.attempt_results, strict=True)),
                      timings_s={k: float(getattr(msg.timings, k)) for k in STAGES})
     if msg.grasps:
         g = msg.grasps[0]
