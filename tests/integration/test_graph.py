@@ -23,7 +23,8 @@ def graph(tmp_path_factory, ros_domain_id):
     pytest.importorskip("rclpy")
     from od_grasp_planner.ros.bringup import Bringup, load_system_config
 
-    config = load_system_config(overrides={"sim_node": {"time_scale": 50.0}})
+    # Clouds also on a timer: a 3.6 MB best-effort message can be dropped on a loaded machine.
+    config = load_system_config(overrides={"sim_node": {"time_scale": 50.0, "cloud_rate_hz": 2.0}})
     with Bringup(config, ros_domain_id, tmp_path_factory.mktemp("graph_logs")) as g:
         yield g
 
@@ -173,11 +174,8 @@ def test_depth_cloud_after_a_reset(graph, client_node):
         assert _wait(lambda: sub.get_publisher_count() > 0, 10.0, None)
         # The sim renders only while someone subscribes; it must also have matched us before the reset.
         assert _wait(lambda: graph.probe_node().count_subscribers("/camera/depth/points") > 0, 10.0, None)
-        for _ in range(3):  # the sim renders only for matched subscribers, and matching takes a moment
-            assert reset_scene(_client(client_node), 2, 5, graph=graph).success
-            if got.wait(5.0):
-                break
-        assert got.is_set(), "no point cloud after a reset"
+        assert reset_scene(_client(client_node), 2, 5, graph=graph).success
+        assert got.wait(20.0), "no point cloud after a reset"
         cloud = clouds[-1]
         assert cloud.header.frame_id == "world"
         points = cloud_to_points(cloud)
