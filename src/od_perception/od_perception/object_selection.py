@@ -3,10 +3,11 @@
 Score of model m at pose T (counts of points, the observed cloud and the model samples having about
 the same spacing):
 
-    score = n_in - w (n_free + n_below + n_overlap + n_inside)
+    score = sum_in (1 - (d / tau)^2) - w (n_free + n_below + n_overlap + n_inside)
 
-- n_in: observed points not yet claimed by an accepted object whose distance to the posed surface
-  is below ``inlier_distance_m`` (exact primitive distance, object_models.signed_distance);
+- the sum runs over the n_in observed points not yet claimed by an accepted object whose distance
+  d to the posed surface is below tau = ``inlier_distance_m`` (exact primitive distance,
+  object_models.signed_distance); the weight prefers the right radius of two cans 2 mm apart;
 - n_free: camera-facing model samples where the camera saw through (visibility.RangeImage), or
   saw nothing at all when ``unobserved_is_free`` (a simulated camera returns every surface in range);
 - n_below: camera-facing samples more than the visibility tolerance below the table plane;
@@ -24,7 +25,7 @@ it (refinement is cached and redone when more than 10 % of its ICP points have b
 re-scored in full, keeping the unrefined guess if that scores better. At most
 ``hypotheses_per_model`` distinct refined poses per model are scored, and the visit stops once the
 ranking score falls below 0.8 times the best acceptable score found (lazy evaluation). The best one
-is accepted when n_in >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it
+is accepted when n_in and the score are >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it
 claims the points within ``explained_distance_m``. Rounds end when nothing is acceptable. Each
 catalogue object is unique, so an accepted model leaves the pool (the one-instance constraint an
 assignment solver would enforce; greedy order also lets a cluster of touching objects be explained
@@ -57,6 +58,7 @@ _DUPLICATE_ANGLE_DEG = 3.0
 _MAX_ATTEMPTS_PER_K = 3
 _LAZY_RATIO = 0.8
 _CONFLICT_RATIO = 0.9
+_SWAP_RATIO = 0.8  # swapped guesses must rank at least this share of the pair's score to be tried
 _REREFINE_FRACTION = 0.1
 
 
@@ -125,6 +127,7 @@ class HypothesisScorer:
         inlier = (dist < p.inlier_distance_m) & ~self.claimed[idx]
         n_inside = int(np.sum(signed < -p.visibility_tolerance_m))
         n_in = int(inlier.sum())
+        support = float(np.sum(1.0 - (dist[inlier] / p.inlier_distance_m) ** 2))
         rmse = float(np.sqrt(np.mean(dist[inlier] ** 2))) if n_in else np.inf
         visible, _ = cloud.visible_samples(world_from_object, self.camera, stride)
         cls = self.range_image.classify(visible, p.visibility_tolerance_m)
@@ -141,7 +144,7 @@ class HypothesisScorer:
                 inside = signed_distance(self.models[other.name].model, (samples - o[:3, 3]) @ o[:3, :3])
                 n_overlap += stride * int(np.sum(inside < -p.visibility_tolerance_m))
         fitness = n_sup / max(n_sup + n_free + n_below, 1)
-        score = n_in - p.violation_weight * (stride * (n_free + n_below) + n_overlap + n_inside)
+        score = support - p.violation_weight * (stride * (n_free + n_below) + n_overlap + n_inside)
         return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
 
     def rank(self, name: str, poses: np.ndarray, stride: int) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -160,7 +163,8 @@ class HypothesisScorer:
         local = np.matmul((self.points[idx] - t[hyp])[:, None, :], rot[hyp])[:, 0, :]
         signed = signed_distance(cloud.model, local)
         near = np.abs(signed) < p.inlier_distance_m
-        n_in = np.bincount(hyp[near & ~self.claimed[idx]], minlength=m)
+        counted = near & ~self.claimed[idx]
+        support = np.bincount(hyp[counted], weights=1.0 - (signed[counted] / p.inlier_distance_m) ** 2, minlength=m)
         n_inside = np.bincount(hyp[signed < -p.visibility_tolerance_m], minlength=m)
         inliers = np.split(idx[near], np.cumsum(np.bincount(hyp[near], minlength=m))[:-1])
         rot_t = np.transpose(rot, (0, 2, 1))
@@ -178,11 +182,12 @@ class HypothesisScorer:
             inside = signed_distance(self.models[other.name].model, (flat - o[:3, 3]) @ o[:3, :3])
             violations += np.bincount(np.repeat(np.arange(m), samples.shape[1])[inside < -p.visibility_tolerance_m],
                                       minlength=m)
-        return n_in - p.violation_weight * (stride * violations + n_inside), inliers
+        return support - p.violation_weight * (stride * violations + n_inside), inliers
 
     def is_acceptable(self, ev: Evaluation) -> bool:
         p = self.params
-        return ev.n_inliers >= p.min_inliers and ev.fitness >= p.min_fitness and ev.inlier_rmse_m <= p.max_inlier_rmse_m
+        return (ev.n_inliers >= p.min_inliers and ev.score >= p.min_inliers and ev.fitness >= p.min_fitness
+                and ev.inlier_rmse_m <= p.max_inlier_rmse_m)
 
     def accept(self, name: str, world_from_object: np.ndarray, ev: Evaluation) -> None:
         """Record an accepted object and claim the observed points it explains."""
@@ -342,3 +347,71 @@ def revise_conflicts(scorer: HypothesisScorer) -> int:
         scorer.accepted.insert(i, keep)
         scorer.recompute_claims()
     return replaced
+
+
+def _confusable(a: ObjectModel, b: ObjectModel, radius_tolerance_m: float) -> bool:
+    """Two cans whose radii differ by less than the fitting tolerance (only their lengths differ)."""
+    return a.shape == b.shape == "cylinder" and abs(a.radius - b.radius) <= radius_tolerance_m
+
+
+def _best_rank_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, radius_m: float) -> float:
+    """Highest ranking score of model ``name``'s guesses within ``radius_m`` of ``centre`` (-inf if none)."""
+    scores = [c.rank_score for c in scorer.candidates.get(name, [])
+              if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m]
+    return max(scores, default=-np.inf)
+
+
+def _best_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, radius_m: float) -> Selected | None:
+    """The best acceptable guess of model ``name`` whose initial centre is within ``radius_m``."""
+    near = [c for c in scorer.candidates.get(name, [])
+            if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m]
+    best = _best_this_round(scorer, {name: near}) if near else None
+    return Selected(best[1], best[2], best[0]) if best is not None else None
+
+
+def revise_confusable_pairs(scorer: HypothesisScorer) -> int:
+    """Try swapping the models of every pair of accepted cans of nearly equal radius.
+
+    Greedy order can give the longer can a stack of two shorter ones (a short can standing on
+    another) and the shorter one the longer can's place. For accepted cans X at A and Y at B, the
+    best guesses of Y near A and of X near B (within half the longer can plus 2 cm) are accepted in
+    turn in the context of all other accepted objects; the swap stays when the two scores sum to
+    more than the current pair's, evaluated the same way. A pair is only tried when the swapped
+    guesses' ranking scores reach 0.8 of the pair's accepted scores. Returns how many were swapped.
+    """
+    swapped = 0
+    n = len(scorer.accepted)
+    for i in range(n):
+        for j in range(i + 1, n):
+            a, b = scorer.accepted[i], scorer.accepted[j]
+            ma, mb = scorer.models[a.name].model, scorer.models[b.name].model
+            if not _confusable(ma, mb, scorer.params.radius_tolerance_m):
+                continue
+            reach = max(ma.height, mb.height) / 2.0 + 0.02
+            # Cheap bound first: the ranking scores of the swapped guesses (no ICP).
+            bound = _best_rank_near(scorer, b.name, a.world_from_object[:3, 3], reach) + _best_rank_near(
+                scorer, a.name, b.world_from_object[:3, 3], reach)
+            if bound < _SWAP_RATIO * (a.evaluation.score + b.evaluation.score):
+                continue
+            others = [s for k, s in enumerate(scorer.accepted) if k not in (i, j)]
+            totals, pairs = [], []
+            for first, second in (((a.name, a), (b.name, b)), ((b.name, a), (a.name, b))):
+                scorer.accepted = list(others)
+                scorer.recompute_claims()
+                chosen = []
+                for name, place in (first, second):
+                    if name == place.name:
+                        sel = Selected(name, place.world_from_object, scorer.evaluate(name, place.world_from_object))
+                    else:
+                        sel = _best_near(scorer, name, place.world_from_object[:3, 3], reach)
+                    if sel is None:
+                        break
+                    scorer.accept(sel.name, sel.world_from_object, sel.evaluation)
+                    chosen.append(sel)
+                totals.append(sum(x.evaluation.score for x in chosen) if len(chosen) == 2 else -np.inf)
+                pairs.append(chosen)
+            keep = pairs[1] if totals[1] > totals[0] else [a, b]
+            swapped += keep is pairs[1]
+            scorer.accepted = others[:i] + [keep[0]] + others[i:j - 1] + [keep[1]] + others[j - 1:]
+            scorer.recompute_claims()
+    return swapped

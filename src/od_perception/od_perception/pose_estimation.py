@@ -9,7 +9,8 @@ points (N, 3), world frame, metres
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
  -> each accepted object is re-scored against all the others; one that conflicts with later ones
-    is selected again among its own and the unused models' guesses (revise_conflicts)
+    is selected again among its own and the unused models' guesses (revise_conflicts); pairs of cans
+    of nearly equal radius are selected again together (revise_confusable_pairs)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
@@ -43,7 +44,13 @@ from od_perception.cloud_preprocessing import (
     voxel_downsample,
 )
 from od_perception.object_models import model_clouds
-from od_perception.object_selection import HypothesisScorer, Selected, revise_conflicts, select_objects
+from od_perception.object_selection import (
+    HypothesisScorer,
+    Selected,
+    revise_conflicts,
+    revise_confusable_pairs,
+    select_objects,
+)
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
@@ -183,7 +190,7 @@ def estimate_objects(
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
-    if revise_conflicts(scorer):
+    if revise_conflicts(scorer) + revise_confusable_pairs(scorer):
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)

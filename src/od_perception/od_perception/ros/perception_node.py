@@ -1,0 +1,134 @@
+"""perception_node: depth point cloud in, recognised objects out (od_perception.estimate_objects).
+
+Subscribes to /camera/depth/points (sensor_msgs/PointCloud2, sensor-data QoS, world frame) and
+publishes /od/objects (od_interfaces_py/ObjectPoseArray, latched) stamped with the cloud's
+acquisition time. ``mode: continuous`` processes every cloud that arrives while the node is idle
+(clouds arriving during a run are dropped, the newest is kept); ``mode: on_demand`` processes only
+when /od/perception/trigger (std_srvs/Trigger) is called, on the newest cloud. An empty cloud, a
+cloud without a table, a cloud in another frame or a stale cloud gives a warning (and, on
+trigger, success = false with the reason); the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import PointCloud2
+from std_srvs.srv import Trigger
+
+from od_grasp_planner.object_catalogue import load_catalogue
+from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.ros.node_runtime import run_node
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
+from od_interfaces_py.msg import ObjectPoseArray
+from od_perception.perception_params import PerceptionParams, params_from_mapping
+from od_perception.pose_estimation import PerceptionResult, estimate_objects
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CAMERA_PARAM = "camera_position_m"
+
+NODE_PARAMS = (
+    ParamSpec("mode", "continuous", "continuous (every cloud) or on_demand (only on /od/perception/trigger)",
+              choices=("continuous", "on_demand")),
+    ParamSpec("max_cloud_age_s", 5.0, "a trigger refuses clouds older than this, s (0 = no limit)", (0.0, 3600.0)),
+    ParamSpec("seed", 0, "seed of the RANSAC and registration steps", (0, 2**31 - 1)),
+)
+
+
+def _perception_specs() -> tuple[ParamSpec, ...]:
+    """One ParamSpec per scalar field of PerceptionParams (defaults from the dataclass)."""
+    return tuple(
+        ParamSpec(f.name, f.default, f"perception: {f.name} (see od_perception/config/perception.yaml)")
+        for f in dataclasses.fields(PerceptionParams) if f.name != CAMERA_PARAM
+    )
+
+
+class PerceptionNode(Node):
+    def __init__(self) -> None:
+        super().__init__("perception_node")
+        self.params = NodeParameters(self, NODE_PARAMS + _perception_specs())
+        camera = self.declare_parameter(CAMERA_PARAM, list(PerceptionParams().camera_position_m), ParameterDescriptor(
+            description="camera optical centre in world (x, y, z), m: which surfaces it can see")).value
+        scalar = {k: v for k, v in self.params.as_dict().items() if k not in {s.name for s in NODE_PARAMS}}
+        self.perception = params_from_mapping({**scalar, CAMERA_PARAM: list(camera)}, "perception_node parameters")
+        self.catalogue = load_catalogue()
+        self._latest: tuple[PointCloud2, float] | None = None
+        self._busy = threading.Lock()
+        self.objects_pub = self.create_publisher(ObjectPoseArray, "/od/objects", LATCHED)
+        work = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, qos_profile_sensor_data,
+                                 callback_group=ReentrantCallbackGroup())
+        self.create_service(Trigger, "/od/perception/trigger", self._on_trigger, callback_group=work)
+        self.get_logger().info(f"perception in {self.params.mode} mode on /camera/depth/points")
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        self._latest = (msg, time.monotonic())
+        if self.params.mode == "continuous" and self._busy.acquire(blocking=False):
+            try:
+                self._process(msg)
+            finally:
+                self._busy.release()
+
+    def _on_trigger(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._latest is None:
+            response.message = "no point cloud received yet on /camera/depth/points (is the camera or sim_node up?)"
+            self.get_logger().warning(response.message)
+            return response
+        msg, received = self._latest
+        age = time.monotonic() - received
+        limit = self.params.max_cloud_age_s
+        if limit > 0 and age > limit:
+            response.message = f"the newest cloud is stale: received {age:.1f} s ago (limit {limit} s)"
+            self.get_logger().warning(response.message)
+            return response
+        with self._busy:
+            result = self._process(msg)
+        response.success = result is not None and not result.warnings
+        response.message = self._summary(result) if result is not None else "the cloud could not be read"
+        return response
+
+    def _process(self, msg: PointCloud2) -> PerceptionResult | None:
+        """Recognise the objects of one cloud and publish them; None when the cloud is unusable."""
+        if msg.header.frame_id not in ("world", ""):
+            self.get_logger().warning(f"cloud in frame {msg.header.frame_id!r}, expected 'world': ignored")
+            return None
+        try:
+            points = mc.cloud_to_points(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"unreadable cloud: {exc}")
+            return None
+        camera = np.asarray(self.perception.camera_position_m, dtype=float)
+        result = estimate_objects(points, self.catalogue, self.perception, seed=self.params.seed,
+                                  camera_position=camera)
+        for warning in result.warnings:
+            self.get_logger().warning(warning)
+        out = mc.scene_to_msg(result.to_scene(), self.catalogue, stamp=msg.header.stamp)
+        fitness = {o.name: (o.fitness, o.inlier_rmse_m) for o in result.objects}
+        for obj in out.objects:
+            obj.fitness, obj.inlier_rmse = fitness.get(obj.name, (0.0, 0.0))
+        for box, cluster in zip(out.unknown, result.unknown, strict=True):
+            box.num_points = int(cluster.n_points)
+        self.objects_pub.publish(out)
+        self.get_logger().info(self._summary(result))
+        return result
+
+    @staticmethod
+    def _summary(result: PerceptionResult) -> str:
+        names = ", ".join(o.name for o in result.objects) or "none"
+        text = f"{len(result.objects)} objects ({names}), {len(result.unknown)} unknown, {result.time_s:.2f} s"
+        return text + ("; " + "; ".join(result.warnings) if result.warnings else "")
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PerceptionNode, "perception_node", num_threads=3, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
