@@ -246,6 +246,10 @@ def config_from_args(args: argparse.Namespace) -> SystemConfig:
     overrides: dict[str, dict[str, object]] = {}
     if args.perception:
         overrides = {n: {"object_source": "perception"} for n in ("planner_node", "executor_node")}
+        # Perceived poses need clouds: a steady stream, so that a dropped best-effort cloud only
+        # delays the next observation; the executor waits longer for a fresh one.
+        overrides["sim_node"] = {"cloud_rate_hz": 2.0}
+        overrides["executor_node"]["observe_timeout_s"] = 15.0
     for node, values in parse_overrides(args.set).items():
         overrides.setdefault(node, {}).update(values)
     return load_system_config(args.config, overrides, ("perception_node",) if args.perception else ())

@@ -1,0 +1,58 @@
+"""The node graph on perceived poses: perception_node turns sim_node's depth cloud into
+/od/objects, and the executor clears the table from those instead of ground truth."""
+
+from __future__ import annotations
+
+import threading
+from types import SimpleNamespace
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.integration, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory, ros_domain_id):
+    pytest.importorskip("rclpy")
+    from od_grasp_planner.ros.bringup import Bringup, load_system_config
+
+    perceived = {"object_source": "perception"}
+    config = load_system_config(
+        overrides={"sim_node": {"time_scale": 50.0, "cloud_rate_hz": 2.0}, "planner_node": perceived,
+                   "executor_node": {**perceived, "observe_timeout_s": 15.0}},
+        enable=("perception_node",))
+    with Bringup(config, ros_domain_id, tmp_path_factory.mktemp("perception_logs")) as g:
+        yield g
+
+
+def test_trigger_then_clear_a_table_from_perceived_poses(graph, client_node):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_srvs.srv import Trigger
+
+    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
+    from od_interfaces_py.msg import ObjectPoseArray
+
+    client = SimpleNamespace(node=client_node)
+    reply = reset_scene(client, 2, 1, graph=graph)
+    assert reply.success, reply.message
+    names = sorted(o.name for o in reply.objects.objects)
+
+    # Continuous mode: the first processed cloud after the reset shows up latched on /od/objects.
+    seen = threading.Event()
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client_node.create_subscription(
+        ObjectPoseArray, "/od/objects", lambda m: seen.set() if sorted(o.name for o in m.objects) == names else None,
+        latched)
+    assert seen.wait(60.0), "perception never reported the dropped objects on /od/objects"
+
+    trigger = client_node.create_client(Trigger, "/od/perception/trigger")
+    assert trigger.wait_for_service(timeout_sec=20.0)
+    answer = trigger.call(Trigger.Request(), timeout_sec=30.0)
+    assert answer.success, answer.message
+    assert all(name in answer.message for name in names), answer.message
+
+    accepted, _, result = clear_table_goal(client, "od", 0, lambda m: None, graph, timeout_s=180.0)
+    assert accepted
+    assert result.success, f"{result.message}; perception log:\n{graph.processes['perception_node'].log_tail(10)}"
+    assert sorted(result.picked) == names
+    assert not graph.dead()
