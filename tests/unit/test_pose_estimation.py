@@ -176,3 +176,17 @@ def test_same_seed_same_result():
     assert [o.name for o in a.objects] == [o.name for o in b.objects]
     diff = max(np.abs(x.pose - y.pose).max() for x, y in zip(a.objects, b.objects, strict=True))
     assert diff < 1e-6, diff
+
+
+def test_can_standing_on_a_can_is_not_taken_for_the_long_can():
+    # binggan (r 35 mm, 165 mm) on wangwang (r 32 mm, 90 mm): together about as wide as leshi
+    # (r 33 mm, 206 mm), which stands elsewhere.
+    top_z = TABLE_TOP_Z + CAT.get("wangwang").height + CAT.get("binggan").height / 2
+    scene = Scene([
+        _obj("wangwang", (0.60, 0.05)),
+        _obj("binggan", (0.60, 0.05), z=top_z),
+        _obj("leshi", (0.72, -0.08)),
+        _obj("dingshuji", (0.56, -0.10), rotation_about_axis(Z, 0.3)),
+    ])
+    result, _ = _run(scene)
+    _check(result, scene)
