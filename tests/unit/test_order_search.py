@@ -112,15 +112,8 @@ def test_bad_order_and_time_limit_raise_value_error():
         plan_order(m, time_limit_s=0.0)
 
 
-def test_six_objects_plan_fast():
-    import time
-
+def test_six_objects_are_solved_exactly():
     rng = np.random.default_rng(3)
     m = _random_matrix(rng, 6, 0.5, unknown=True)
-    plan_order(m)
-    start = time.perf_counter()
-    for _ in range(20):
-        result = plan_order(m)
-    per_call = (time.perf_counter() - start) / 20
-    assert result.optimal
-    assert per_call < 0.01  # generous for a shared CI machine; the benchmark reports the real figure
+    result = plan_order(m)  # speed is measured by core_benchmark, not here
+    assert result.optimal and sorted(result.order) == list(range(6))
