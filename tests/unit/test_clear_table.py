@@ -71,3 +71,32 @@ def test_cancel_stops_before_the_next_cycle(context):
     finally:
         world.close()
     assert not result.success and result.message == "cancelled" and not result.picked
+
+
+# A random drop of ours (od-bench seed 0, N = 3, scene 33): binggan ended up standing on leshi.
+STACKED = """leshi 0.629992 0.0400008 0.12299 -3.79422e-05 -6.23764e-06 0.965931 0.258801
+dingshuji 0.709998 0.05 0.0899892 0.499993 0.499992 0.500007 0.500009
+binggan 0.619713 0.00953315 0.308449 0.0019384 -0.00252281 0.382729 0.923855
+"""
+
+
+@pytest.mark.slow
+def test_gr_removes_the_support_first_and_topples_the_can_od_does_not(context, tmp_path):
+    from pathlib import Path
+
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    path = Path(tmp_path) / "stacked.txt"
+    path.write_text(STACKED)
+    first_cycle = ClearTableParams(max_cycles=1)
+    outcome = {}
+    for method in ("gr", "od"):
+        world, scene = prepare_world(SceneSpec(3, 1, path), context.catalogue, seed=0)
+        assert scene.get("binggan").pose[2] > 0.25  # still standing on leshi after settling
+        try:
+            outcome[method] = clear_table(world.object_poses, BulletBackend(world), context, method, first_cycle)
+        finally:
+            world.close()
+    assert outcome["gr"].picked == ["leshi"] and outcome["gr"].fallen == ["binggan"]
+    assert outcome["od"].picked == ["binggan"] and outcome["od"].fallen == []
