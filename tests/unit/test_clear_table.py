@@ -100,3 +100,12 @@ def test_gr_removes_the_support_first_and_topples_the_can_od_does_not(context, t
             world.close()
     assert outcome["gr"].picked == ["leshi"] and outcome["gr"].fallen == ["binggan"]
     assert outcome["od"].picked == ["binggan"] and outcome["od"].fallen == []
+
+
+@pytest.mark.slow
+def test_same_seed_same_results(context):
+    from od_grasp_sim.benchmark import SceneSpec, run_scene
+
+    first, second = (run_scene(SceneSpec(3, 5), "od", context, seed=7) for _ in range(2))
+    keys = ("initial_scene", "picked_names", "fallen_names", "aborted_names", "trials", "failed_grasps")
+    assert {k: first[k] for k in keys} == {k: second[k] for k in keys}
