@@ -9,7 +9,7 @@ perception_node:
     workspace_z_max_m: 0.50
     # Table: RANSAC plane among points within search_height of the nominal top surface.
     table_top_z_m: 0.02           # nominal table top height
-    table_search_height_m: 0.03   # only points this close to the nominal top are plane candidates
+    table_search_height_m: 0.015  # only points this close to the nominal top are plane candidates (the floor is 2 cm lower)
     table_distance_m: 0.004       # RANSAC inlier distance
     table_min_inliers: 200        # fewer inliers (after downsampling) = no table
     table_max_tilt_deg: 10.0      # plane normal at most this far from vertical
@@ -25,7 +25,7 @@ perception_node:
     segment_min_points: 15        # smaller segments seed no pose guesses
     # Models and pose guesses.
     model_spacing_m: 0.004        # model surface sample spacing (ICP target, visibility test)
-    radius_tolerance_m: 0.006     # fitted cylinder radius vs a model's radius
+    radius_tolerance_m: 0.006     # RANSAC can fits search radii this far beyond the models'; cans closer in radius are confusable
     length_slack_m: 0.015         # visible extent may exceed a model's size by this
     hypotheses_per_model: 2       # best initial guesses per model refined by ICP each round
     # Scoring and acceptance.

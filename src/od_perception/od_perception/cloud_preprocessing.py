@@ -105,15 +105,23 @@ def fit_table_plane(
     return TablePlane(normal, offset, len(inliers))
 
 
-def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Normals (N, 3) oriented towards ``viewpoint`` and surface variation (N,) from k neighbours."""
+def nearest_neighbours(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distances and indices (N, min(k, N)) of each point's k nearest points (itself first)."""
+    return cKDTree(points).query(points, k=min(k, len(points)))
+
+
+def estimate_normals(
+    points: np.ndarray, viewpoint: np.ndarray, k: int, neighbours: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normals (N, 3) oriented towards ``viewpoint`` and surface variation (N,) from k neighbours
+    (``neighbours``: a nearest_neighbours result with at least k columns, to share one search)."""
     n = len(points)
     if n < 3:
         return np.tile([0.0, 0.0, 1.0], (n, 1)), np.zeros(n)
-    _, idx = cKDTree(points).query(points, k=min(k, n))
+    idx = (neighbours if neighbours is not None else nearest_neighbours(points, k))[1][:, :k]
     nbr = points[idx]
     centred = nbr - nbr.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", centred, centred) / idx.shape[1]
+    cov = np.matmul(np.transpose(centred, (0, 2, 1)), centred) / idx.shape[1]
     evals, evecs = np.linalg.eigh(cov)
     normals = evecs[:, :, 0]
     flip = np.einsum("ij,ij->i", normals, np.asarray(viewpoint, dtype=float) - points) < 0
@@ -139,15 +147,20 @@ def smooth_segments(
     max_variation: float,
     k: int = 8,
     min_size: int = 1,
+    neighbours: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """(N,) segment labels 0.. (largest first) of smooth connected surface patches; -1 = none."""
+    """(N,) segment labels 0.. (largest first) of smooth connected surface patches; -1 = none.
+
+    ``neighbours``: a nearest_neighbours result with at least k + 1 columns (shares one search).
+    """
     n = len(points)
     if n < 2:
         return np.full(n, -1, dtype=int)
-    dist, idx = cKDTree(points).query(points, k=min(k + 1, n), distance_upper_bound=radius_m)
+    dist, idx = neighbours if neighbours is not None else nearest_neighbours(points, k + 1)
+    dist, idx = dist[:, :k + 1], idx[:, :k + 1]
     rows = np.repeat(np.arange(n), idx.shape[1])
     cols = idx.ravel()
-    ok = np.isfinite(dist.ravel()) & (cols != rows) & (cols < n)
+    ok = (dist.ravel() <= radius_m) & (cols != rows)
     rows, cols = rows[ok], cols[ok]
     smooth = variation <= max_variation
     cos_ok = np.einsum("ij,ij->i", normals[rows], normals[cols]) >= np.cos(np.radians(max_angle_deg))

@@ -18,7 +18,8 @@ the same spacing):
 fitness = n_supported / (n_supported + n_free + n_below); inlier RMSE over the inliers (metres).
 
 Greedy selection. Guesses alike within 4 mm and about 9 degrees are merged; all guesses of a model
-are ranked at once by the score above (every third model sample). Each round, guesses of the models
+are ranked at once by the score above (every third model sample, every second observed point).
+Each round, guesses of the models
 not yet used are visited in order of ranking score minus the points accepted objects have claimed
 since; each is refined by ICP (registration.refine_pose_icp) on the unclaimed observed points near
 it (refinement is cached and redone when more than 10 % of its ICP points have been claimed) and
@@ -51,6 +52,7 @@ from od_perception.visibility import RangeImage
 
 _ICP_SOURCE_DISTANCE_M = 0.02  # observed points farther from the initial surface are not registered
 _RANKING_STRIDE = 3
+_RANKING_POINT_STRIDE = 2
 _MERGE_CELL_M = 0.004  # guesses this alike are ranked once
 _MERGE_ROTATION = 0.15
 _DUPLICATE_DISTANCE_M = 0.003
@@ -96,6 +98,9 @@ class HypothesisScorer:
     ):
         self.points = points
         self.tree = cKDTree(points) if len(points) else None
+        # Ranking looks at every second observed point only (counts scaled back).
+        self.rank_index = np.arange(0, len(points), _RANKING_POINT_STRIDE)
+        self.rank_tree = cKDTree(points[self.rank_index]) if len(points) else None
         self.range_image = range_image
         self.table = table
         self.models = models
@@ -149,15 +154,16 @@ class HypothesisScorer:
 
     def rank(self, name: str, poses: np.ndarray, stride: int) -> tuple[np.ndarray, list[np.ndarray]]:
         """Scores (M,) of model ``name`` at (M, 4, 4) poses, as ``evaluate`` with ``stride`` computes
-        them but in one vectorised pass, and each pose's inlier point indices."""
+        them but on every second observed point (counts doubled) and in one vectorised pass, and
+        each pose's inlier point indices (among those points)."""
         p = self.params
         cloud = self.models[name]
         m = len(poses)
         rot, t = poses[:, :3, :3], poses[:, :3, 3]
         bound = float(np.linalg.norm(cloud.model.half_extents)) + 0.01
-        lists = self.tree.query_ball_point(t, bound) if self.tree is not None else [[] for _ in range(m)]
+        lists = self.rank_tree.query_ball_point(t, bound) if self.rank_tree is not None else [[] for _ in range(m)]
         counts = np.array([len(x) for x in lists], dtype=int)
-        idx = np.fromiter(itertools.chain.from_iterable(lists), dtype=int, count=int(counts.sum()))
+        idx = self.rank_index[np.fromiter(itertools.chain.from_iterable(lists), dtype=int, count=int(counts.sum()))]
         hyp = np.repeat(np.arange(m), counts)
         # Object-frame coordinates R^T (p - t), hypothesis by hypothesis in one batched product.
         local = np.matmul((self.points[idx] - t[hyp])[:, None, :], rot[hyp])[:, 0, :]
@@ -182,7 +188,8 @@ class HypothesisScorer:
             inside = signed_distance(self.models[other.name].model, (flat - o[:3, 3]) @ o[:3, :3])
             violations += np.bincount(np.repeat(np.arange(m), samples.shape[1])[inside < -p.visibility_tolerance_m],
                                       minlength=m)
-        return support - p.violation_weight * (stride * violations + n_inside), inliers
+        scale = _RANKING_POINT_STRIDE
+        return scale * support - p.violation_weight * (stride * violations + scale * n_inside), inliers
 
     def is_acceptable(self, ev: Evaluation) -> bool:
         p = self.params
@@ -277,7 +284,7 @@ def _best_this_round(
     pool = []
     for name, candidates in by_model.items():
         for c in candidates:
-            claims = int(scorer.claimed[c.inliers].sum())
+            claims = _RANKING_POINT_STRIDE * int(scorer.claimed[c.inliers].sum())
             pool.append((c.rank_score - claims, name, c))
     pool.sort(key=lambda e: -e[0])
     seen: dict[str, list[np.ndarray]] = {name: [] for name in by_model}

@@ -29,7 +29,7 @@ class PerceptionParams:
     workspace_y_half_m: float = 0.25
     workspace_z_max_m: float = 0.50
     table_top_z_m: float = 0.02
-    table_search_height_m: float = 0.03
+    table_search_height_m: float = 0.015
     table_distance_m: float = 0.004
     table_min_inliers: int = 200
     table_max_tilt_deg: float = 10.0

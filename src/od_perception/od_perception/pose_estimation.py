@@ -40,6 +40,7 @@ from od_perception.cloud_preprocessing import (
     crop_to_workspace,
     estimate_normals,
     fit_table_plane,
+    nearest_neighbours,
     smooth_segments,
     voxel_downsample,
 )
@@ -58,6 +59,7 @@ from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 
 _RESIDUAL_PASSES = 2  # re-segmentations of the unexplained points
+_SEGMENT_NEIGHBOURS = 8  # neighbours region growing may join
 
 __all__ = ["PerceivedObject", "PerceptionParams", "PerceptionResult", "UnknownCluster", "estimate_objects"]
 
@@ -173,17 +175,19 @@ def estimate_objects(
     objects = down[table.height(down) > params.table_margin_m]
     if len(objects) < params.min_inliers:
         return finish()
-    normals, variation = estimate_normals(objects, camera, params.normal_neighbours)
+    neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1))
+    normals, variation = estimate_normals(objects, camera, params.normal_neighbours, neighbours)
     segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
-                               params.segment_max_variation)
+                               params.segment_max_variation, _SEGMENT_NEIGHBOURS, neighbours=neighbours)
     hypotheses = generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
                                      np.random.default_rng(seed))
-    # Free space is judged against everything the camera saw above the table level (also outside the
-    # workspace crop): a wide box around the table.
+    # Free space is judged against everything the camera saw above the table top (also outside the
+    # workspace crop, within a wider box); what lies lower (the floor) cannot hide an object on it.
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     view = points[(np.abs(y) <= 2 * params.workspace_y_half_m) & (z <= 2 * params.workspace_z_max_m)
-                  & (x >= params.workspace_x_min_m - 0.3) & (x <= params.workspace_x_max_m + 0.3)]
-    above = view[table.height(view) > -params.table_search_height_m]
+                  & (x >= params.workspace_x_min_m - 0.3) & (x <= params.workspace_x_max_m + 0.3)
+                  & (z > params.table_top_z_m - params.table_search_height_m)]
+    above = view[table.height(view) > -params.table_margin_m]
     scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad), table,
                               model_clouds(catalogue, params.model_spacing_m), params)
     select_objects(scorer, hypotheses)

@@ -10,9 +10,10 @@ Each segment (points P, normals N, world frame, metres) is fitted two ways:
 
 Guesses (4x4 world_from_object):
 
-- cylinder side of radius r, axial extent [t0, t1]: for each cylinder model with |r - r_m| within
-  tolerance, axis a, centre on the fitted axis with a cap at t0 or at t1, and, when
-  t1 - t0 <= h_m + slack, also in the middle of the extent;
+- cylinder side (axis a, axial extent [t0, t1]): for each cylinder model whose radius fits the
+  segment about that axis, centre on the axis with a cap at t0 or at t1, and, when
+  t1 - t0 <= h_m + slack, also in the middle of the extent; a near-vertical can also standing on
+  the table;
 - plane: for each box model and each face (object axis k along the outward normal), the face's
   edges along the sides of the segment's minimum-area rectangle (both assignments), centred on the
   rectangle or with a model corner on each rectangle corner (occluded or merged coplanar faces);
@@ -222,20 +223,52 @@ def min_area_rectangle(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return axes.T @ ((lo + hi) / 2.0), axes, hi - lo
 
 
-def cylinder_side_guesses(model: ObjectModel, fit: SegmentFit, radius_tol_m: float, slack_m: float) -> list[np.ndarray]:
-    """Guesses for a cylinder model on a cylinder-side segment (empty when it cannot fit)."""
-    if fit.axis is None or abs(fit.radius_m - model.radius) > radius_tol_m:
+def cylinder_side_guesses(
+    model: ObjectModel,
+    fit: SegmentFit,
+    points: np.ndarray,
+    normals: np.ndarray,
+    slack_m: float,
+    table: tuple[np.ndarray, float] | None = None,
+) -> list[np.ndarray]:
+    """Guesses for a cylinder model on a cylinder-side segment (empty when its radius does not fit).
+
+    The axis is the segment's; the axis position is fitted for the model's radius r_m: in the plane
+    perpendicular to the axis each point p with in-plane unit normal n gives a centre p - r_m n, and
+    their median is the centre; the model is kept when the RMS of |p - centre| - r_m is at most
+    2 mm. With ``table`` (plane normal, offset) and an axis within 30 degrees of the plane normal,
+    one more guess stands the can on the table (its bottom rim on the plane): the lower end of a
+    standing can is often hidden behind others.
+    """
+    if fit.axis is None or len(points) < 3:
         return []
-    t0, t1 = fit.axial_range
     axis = fit.axis if fit.axis[2] >= 0 else -fit.axis
-    sign = 1.0 if fit.axis[2] >= 0 else -1.0
-    t0, t1 = sorted((sign * t0, sign * t1))
     rot = frame_with_axis(axis)
+    xy, nxy = points @ rot[:, :2], normals @ rot[:, :2]
+    length = np.linalg.norm(nxy, axis=1)
+    ok = length > 0.5  # normals clearly perpendicular to the axis
+    if ok.sum() < 3:
+        return []
+    centre2 = np.median(xy[ok] - model.radius * nxy[ok] / length[ok, None], axis=0)
+    rms = float(np.sqrt(np.mean((np.linalg.norm(xy - centre2, axis=1) - model.radius) ** 2)))
+    if rms > _CIRCLE_RMS_M:
+        return []
+    axis_point = rot[:, :2] @ centre2 + axis * float(np.mean(points @ axis))
+    t = (points - axis_point) @ axis
+    t0, t1 = float(t.min()), float(t.max())
     centres = {t0 + model.height / 2.0, t1 - model.height / 2.0}
     if t1 - t0 <= model.height + slack_m:
         centres.add((t0 + t1) / 2.0)
     # Longer than the model: coaxial objects (a can standing on a can); only a cap at either end.
-    return [_transform(rot, fit.axis_point + t * axis) for t in sorted(centres)]
+    if table is not None:
+        normal, offset = table
+        c = float(axis @ normal)
+        if c > np.cos(np.radians(30.0)):
+            # Height above the plane of the centre at parameter t: h0 + c t; wanted: the lowest point on it.
+            h0 = float(axis_point @ normal + offset)
+            rest = c * model.height / 2.0 + model.radius * np.sqrt(max(1.0 - c * c, 0.0))
+            centres.add((rest - h0) / c)
+    return [_transform(rot, axis_point + tc * axis) for tc in sorted(centres)]
 
 
 @dataclass(frozen=True)
@@ -344,25 +377,27 @@ def generate_hypotheses(
             break  # segments are ordered by size
         pts, nrm = points[mask], normals[mask]
         fit = fit_segment(pts, nrm)
-        surfaces: list[tuple[str, SegmentFit, np.ndarray]] = []
+        surfaces: list[tuple[str, SegmentFit, np.ndarray, np.ndarray]] = []
         if fit.plane_rms_m <= _PLANE_RMS_M:
-            surfaces.append(("plane", fit, pts))
+            surfaces.append(("plane", fit, pts, nrm))
         # A small patch of a can's side is nearly flat too: a clearly better circle fit adds a cylinder.
+        # (The free radius of a small arc is unreliable: each model's radius is fitted on its own below.)
         if (fit.axis is not None and fit.circle_rms_m <= _CIRCLE_RMS_M and fit.circle_rms_m < 0.5 * fit.plane_rms_m
-                and radius_range[0] <= fit.radius_m <= radius_range[1]):
-            surfaces.append(("cylinder", fit, pts))
+                and 0.5 * radius_range[0] <= fit.radius_m <= 2.0 * radius_range[1]):
+            surfaces.append(("cylinder", fit, pts, nrm))
         if not surfaces:
             for kind, robust in (("cylinder", robust_cylinder_fit(pts, nrm, rng, radius_range)),
                                  ("plane", robust_plane_fit(pts, nrm, rng))):
                 if robust is not None and robust[1].sum() >= params.segment_min_points:
-                    surfaces.append((kind, robust[0], pts[robust[1]]))
-        for kind, sfit, spts in surfaces:
+                    surfaces.append((kind, robust[0], pts[robust[1]], nrm[robust[1]]))
+        for kind, sfit, spts, snrm in surfaces:
             rect = face_rectangle(spts, sfit) if kind == "plane" else None
             for model in catalogue:
                 if rect is not None:
                     poses = planar_guesses(model, rect, params.length_slack_m)
                 elif model.shape == "cylinder":
-                    poses = cylinder_side_guesses(model, sfit, params.radius_tolerance_m, params.length_slack_m)
+                    poses = cylinder_side_guesses(model, sfit, spts, snrm, params.length_slack_m,
+                                                  (table_normal, table_offset))
                 else:
                     poses = []
                 out += [Hypothesis(model.name, p, s) for p in poses
