@@ -4,13 +4,13 @@ points (N, 3), world frame, metres
  -> crop to the workspace box, voxel downsample (cloud_preprocessing)
  -> RANSAC table plane; object points = points more than table_margin_m above it
  -> normals and surface variation (k neighbours), smooth segments (region growing)
- -> per segment: plane and cylinder fits -> shape-aware initial poses (pose_hypotheses)
+ -> per segment: plane and cylinder fits (segment_fits) -> shape-aware initial poses (pose_hypotheses)
  -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
  -> each accepted object is re-scored against all the others; one that conflicts with later ones
-    is selected again among its own and the unused models' guesses (revise_conflicts); pairs of cans
-    of nearly equal radius are selected again together (revise_confusable_pairs)
+    is selected again among its own and the unused models' guesses, and pairs of cans of nearly
+    equal radius get a model swap check (selection_revision)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
@@ -45,16 +45,11 @@ from od_perception.cloud_preprocessing import (
     voxel_downsample,
 )
 from od_perception.object_models import model_clouds
-from od_perception.object_selection import (
-    HypothesisScorer,
-    Selected,
-    revise_conflicts,
-    revise_confusable_pairs,
-    select_objects,
-)
+from od_perception.object_selection import HypothesisScorer, Selected, select_objects
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
+from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs
 from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 

@@ -1,0 +1,119 @@
+"""Second looks at the greedy selection (object_selection): conflicts and confusable cans.
+
+- ``revise_conflicts``: each accepted object is re-scored in the context of all the others (their
+  claimed points and volumes). One whose score falls below 0.9 of the score it was accepted with
+  took points or space a later object explains better (a long can standing in for a short one by
+  reaching into the box below it): it is selected again among its own and the unused models'
+  guesses, and the better of the two stays.
+- ``revise_confusable_pairs``: for accepted cans X at A and Y at B whose radii differ by less than
+  ``radius_tolerance_m`` (only their lengths tell them apart), the best guesses of Y near A and of
+  X near B are accepted in turn in the context of the others; the swap stays when the two scores
+  sum to more than the current pair's. Greedy order can give the longer can a stack of two
+  shorter ones and the shorter one the longer can's place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from od_grasp_planner.object_catalogue import ObjectModel
+from od_perception.object_selection import HypothesisScorer, Selected, best_this_round
+
+_CONFLICT_RATIO = 0.9
+_SWAP_RATIO = 0.8  # swapped guesses must rank at least this share of the pair's score to be tried
+
+
+def revise_conflicts(scorer: HypothesisScorer) -> int:
+    """Second look at each accepted object in the context of all the others.
+
+    An object whose score, re-evaluated with every other accepted object's claims and volume,
+    falls below ``_CONFLICT_RATIO`` of the score it was accepted with (it took points or space that
+    a later object explains better, e.g. a long can standing in for a short one by reaching into the
+    box below it) is selected again among its own and the unused models' guesses; the better of
+    the two stays. Returns how many objects were replaced.
+    """
+    replaced = 0
+    for i in range(len(scorer.accepted)):
+        current = scorer.accepted.pop(i)
+        scorer.recompute_claims()
+        in_context = scorer.evaluate(current.name, current.world_from_object)
+        keep = Selected(current.name, current.world_from_object, current.evaluation)
+        if in_context.score < _CONFLICT_RATIO * current.evaluation.score:
+            used = {s.name for s in scorer.accepted}
+            pool = {n: c for n, c in scorer.candidates.items() if n not in used}
+            best = best_this_round(scorer, pool)
+            if best is not None and best[0].score > in_context.score:
+                keep = Selected(best[1], best[2], best[0])
+                replaced += keep.name != current.name or not np.allclose(keep.world_from_object,
+                                                                         current.world_from_object)
+        scorer.accepted.insert(i, keep)
+        scorer.recompute_claims()
+    return replaced
+
+
+def _confusable(a: ObjectModel, b: ObjectModel, radius_tolerance_m: float) -> bool:
+    """Two cans whose radii differ by less than the fitting tolerance (only their lengths differ)."""
+    return a.shape == b.shape == "cylinder" and abs(a.radius - b.radius) <= radius_tolerance_m
+
+
+def _best_rank_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, radius_m: float) -> float:
+    """Highest ranking score of model ``name``'s guesses within ``radius_m`` of ``centre`` (-inf if none)."""
+    scores = [c.rank_score for c in scorer.candidates.get(name, [])
+              if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m]
+    return max(scores, default=-np.inf)
+
+
+def _best_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, radius_m: float) -> Selected | None:
+    """The best acceptable guess of model ``name`` whose initial centre is within ``radius_m``."""
+    near = [c for c in scorer.candidates.get(name, [])
+            if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m]
+    best = best_this_round(scorer, {name: near}) if near else None
+    return Selected(best[1], best[2], best[0]) if best is not None else None
+
+
+def revise_confusable_pairs(scorer: HypothesisScorer) -> int:
+    """Try swapping the models of every pair of accepted cans of nearly equal radius.
+
+    Greedy order can give the longer can a stack of two shorter ones (a short can standing on
+    another) and the shorter one the longer can's place. For accepted cans X at A and Y at B, the
+    best guesses of Y near A and of X near B (within half the longer can plus 2 cm) are accepted in
+    turn in the context of all other accepted objects; the swap stays when the two scores sum to
+    more than the current pair's, evaluated the same way. A pair is only tried when the swapped
+    guesses' ranking scores reach 0.8 of the pair's accepted scores. Returns how many were swapped.
+    """
+    swapped = 0
+    n = len(scorer.accepted)
+    for i in range(n):
+        for j in range(i + 1, n):
+            a, b = scorer.accepted[i], scorer.accepted[j]
+            ma, mb = scorer.models[a.name].model, scorer.models[b.name].model
+            if not _confusable(ma, mb, scorer.params.radius_tolerance_m):
+                continue
+            reach = max(ma.height, mb.height) / 2.0 + 0.02
+            # Cheap bound first: the ranking scores of the swapped guesses (no ICP).
+            bound = _best_rank_near(scorer, b.name, a.world_from_object[:3, 3], reach) + _best_rank_near(
+                scorer, a.name, b.world_from_object[:3, 3], reach)
+            if bound < _SWAP_RATIO * (a.evaluation.score + b.evaluation.score):
+                continue
+            others = [s for k, s in enumerate(scorer.accepted) if k not in (i, j)]
+            totals, pairs = [], []
+            for first, second in (((a.name, a), (b.name, b)), ((b.name, a), (a.name, b))):
+                scorer.accepted = list(others)
+                scorer.recompute_claims()
+                chosen = []
+                for name, place in (first, second):
+                    if name == place.name:
+                        sel = Selected(name, place.world_from_object, scorer.evaluate(name, place.world_from_object))
+                    else:
+                        sel = _best_near(scorer, name, place.world_from_object[:3, 3], reach)
+                    if sel is None:
+                        break
+                    scorer.accept(sel.name, sel.world_from_object, sel.evaluation)
+                    chosen.append(sel)
+                totals.append(sum(x.evaluation.score for x in chosen) if len(chosen) == 2 else -np.inf)
+                pairs.append(chosen)
+            keep = pairs[1] if totals[1] > totals[0] else [a, b]
+            swapped += keep is pairs[1]
+            scorer.accepted = others[:i] + [keep[0]] + others[i:j - 1] + [keep[1]] + others[j - 1:]
+            scorer.recompute_claims()
+    return swapped
