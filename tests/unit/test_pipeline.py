@@ -123,3 +123,21 @@ def test_pads_that_would_close_on_the_support_are_not_tried(context):
     assert not clear[top & (z < 0.22)].any()
     assert clear[top & (z > 0.24)].all()
     assert not clear[z < 0.19].any()  # every grasp below the cube's centre line reaches the can
+
+
+def test_a_cans_turn_about_its_axis_does_not_change_its_candidates(context):
+    from od_grasp_planner.candidates import select_candidates
+    from od_grasp_planner.transforms import matrix_to_quaternion, rotation_about_axis
+
+    lying = rotation_about_axis(np.array([1.0, 0.0, 0.0]), np.pi / 2)  # axis along world -y
+    poses = []
+    for turn in (0.0, 0.7, 2.1):
+        r = lying @ rotation_about_axis(np.array([0.0, 0.0, 1.0]), turn)
+        poses.append(np.concatenate([[0.62, 0.0, 0.043], matrix_to_quaternion(r)]))
+    sets = []
+    for pose in poses:
+        cands = select_candidates(Scene([SceneObject("weiquan", pose)]), context.catalogue, context.database)
+        sets.append(np.stack([c.world_from_grasp for c in cands]))
+    assert all(s.shape == sets[0].shape and np.allclose(s, sets[0], atol=1e-9) for s in sets[1:])
+    closing = sets[0][:, :3, 1]
+    assert np.any(np.abs(closing[:, 2]) < 1e-6)  # fingers closing horizontally across the lying can
