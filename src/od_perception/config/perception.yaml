@@ -37,6 +37,8 @@ perception_node:
     unobserved_is_free: true      # no return in a direction = free space (simulated camera; false for a real
                                   # sensor with dropouts)
     min_inliers: 30               # an object needs at least this many inlier points
+    min_elongated_face_fraction: 0.67  # a can or the long box also needs inliers covering this share of
+                                  # its smallest face (in voxels): seen less, its position along its length is a guess
     min_fitness: 0.7              # supported / (supported + violating) visible model samples
     max_inlier_rmse_m: 0.003      # RMS inlier distance of an accepted object
     # Leftover clusters: FPFH + RANSAC registration of the unused models before calling them unknown

@@ -26,7 +26,8 @@ it (refinement is cached and redone when more than 10 % of its ICP points have b
 re-scored in full, keeping the unrefined guess if that scores better. At most
 ``hypotheses_per_model`` distinct refined poses per model are scored, and the visit stops once the
 ranking score falls below 0.8 times the best acceptable score found (lazy evaluation). The best one
-is accepted when n_in and the score are >= min_inliers, fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it
+is accepted when n_in and the score are >= min_inliers (n_in for an elongated object also >= 2/3 of
+its smallest face in voxels), fitness >= min_fitness and RMSE <= max_inlier_rmse_m; it
 claims the points within ``explained_distance_m``. Rounds end when nothing is acceptable. Each
 catalogue object is unique, so an accepted model leaves the pool (the one-instance constraint an
 assignment solver would enforce; greedy order also lets a cluster of touching objects be explained
@@ -189,9 +190,22 @@ class HypothesisScorer:
         scale = _RANKING_POINT_STRIDE
         return scale * support - p.violation_weight * (stride * violations + scale * n_inside), inliers
 
-    def is_acceptable(self, ev: Evaluation) -> bool:
+    def min_inliers(self, name: str) -> float:
+        """Inliers model ``name`` needs: ``min_inliers``, and for an elongated object (a can, the long
+        box) ``min_elongated_face_fraction`` of its smallest face's area in voxels: seen less than
+        that, its position along its length is a guess."""
         p = self.params
-        return (ev.n_inliers >= p.min_inliers and ev.score >= p.min_inliers and ev.fitness >= p.min_fitness
+        model = self.models[name].model
+        if not model.is_elongated:
+            return float(p.min_inliers)
+        half = sorted(model.half_extents)
+        face = np.pi * model.radius**2 if model.shape == "cylinder" else 4.0 * half[0] * half[1]
+        return max(float(p.min_inliers), p.min_elongated_face_fraction * face / p.voxel_m**2)
+
+    def is_acceptable(self, ev: Evaluation, name: str) -> bool:
+        """True when ``ev`` of model ``name`` passes the acceptance test (module docstring)."""
+        p = self.params
+        return (ev.n_inliers >= self.min_inliers(name) and ev.score >= p.min_inliers and ev.fitness >= p.min_fitness
                 and ev.inlier_rmse_m <= p.max_inlier_rmse_m)
 
     def accept(self, name: str, world_from_object: np.ndarray, ev: Evaluation) -> None:
@@ -303,7 +317,7 @@ def best_this_round(
         initial = scorer.evaluate(name, c.hypothesis.world_from_object)
         if initial.score > ev.score:
             ev, pose = initial, c.hypothesis.world_from_object
-        if scorer.is_acceptable(ev) and (best is None or ev.score > best[0].score):
+        if scorer.is_acceptable(ev, name) and (best is None or ev.score > best[0].score):
             best = (ev, name, pose)
     return best
 

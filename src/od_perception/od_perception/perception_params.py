@@ -53,6 +53,7 @@ class PerceptionParams:
     violation_weight: float = 1.5
     unobserved_is_free: bool = True
     min_inliers: int = 30
+    min_elongated_face_fraction: float = 0.67
     min_fitness: float = 0.7
     max_inlier_rmse_m: float = 0.003
     global_registration_fallback: bool = False

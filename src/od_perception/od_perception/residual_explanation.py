@@ -84,7 +84,7 @@ def register_leftover_clusters(
                 t = pose
                 d = scorer.models[model.name].distance((points[idx] - t[:3, 3]) @ t[:3, :3])
                 coverage = float(np.mean(d < params.inlier_distance_m))
-                if (scorer.is_acceptable(ev) and coverage >= _MIN_COVERAGE
+                if (scorer.is_acceptable(ev, model.name) and coverage >= _MIN_COVERAGE
                         and (best is None or ev.score > best[0].score)):
                     best = (ev, model.name, pose)
         if best is None:
