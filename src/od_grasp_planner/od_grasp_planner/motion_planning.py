@@ -31,7 +31,9 @@ DEFAULT_RESOLUTION_RAD = math.radians(1.5)
 # extent, 3.5 rad here) wastes most collision checks on long extensions that end in collision;
 # 1 rad cut the checks per solved problem by 2.5x on the published scenes.
 DEFAULT_RANGE_RAD = 1.0
-LIMIT_SNAP_RAD = 1e-6
+# A measured start or goal this close outside a joint limit (a simulated or real arm resting
+# against its limit) is clipped onto it instead of refused.
+LIMIT_SNAP_RAD = 0.02
 
 ValidityFn = Callable[[np.ndarray], bool]
 
