@@ -39,7 +39,7 @@ perception_node:
     min_inliers: 30               # an object needs at least this many inlier points
     min_elongated_face_fraction: 0.67  # a can or the long box also needs inliers covering this share of
                                   # its smallest face (in voxels): seen less, its position along its length is a guess
-    min_fitness: 0.7              # supported / (supported + violating) visible model samples
+    min_fitness: 0.75             # supported / (supported + violating) visible model samples
     max_inlier_rmse_m: 0.003      # RMS inlier distance of an accepted object
     # Leftover clusters: FPFH + RANSAC registration of the unused models before calling them unknown
     # (off: about 0.2 s per cluster and model, and it found nothing the guesses missed in the eval).

@@ -54,7 +54,7 @@ class PerceptionParams:
     unobserved_is_free: bool = True
     min_inliers: int = 30
     min_elongated_face_fraction: float = 0.67
-    min_fitness: float = 0.7
+    min_fitness: float = 0.75
     max_inlier_rmse_m: float = 0.003
     global_registration_fallback: bool = False
     global_registration_iterations: int = 20000
