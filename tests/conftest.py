@@ -40,6 +40,34 @@ def catalogue():
 
 
 @pytest.fixture(scope="session")
+def database(catalogue, tmp_path_factory):
+    """The grasp database, generated into a per-run cache (never the user's)."""
+    from od_grasp_planner.grasp_database import GraspDatabase
+
+    return GraspDatabase.load(catalogue, cache_dir=tmp_path_factory.mktemp("grasps"))
+
+
+@pytest.fixture
+def world(catalogue):
+    """A fresh headless pybullet world with the robot, closed afterwards."""
+    from od_grasp_sim.bullet_world import BulletWorld
+
+    w = BulletWorld(catalogue)
+    yield w
+    w.close()
+
+
+def scene_object(name: str, rotation, position):
+    """A SceneObject from a 3x3 rotation and a position (metres)."""
+    import numpy as np
+
+    from od_grasp_planner.scene_files import SceneObject
+    from od_grasp_planner.transforms import make_transform, matrix_to_pose
+
+    return SceneObject(name, matrix_to_pose(make_transform(rotation, np.asarray(position, dtype=float))))
+
+
+@pytest.fixture(scope="session")
 def ros_domain_id() -> int:
     return int(os.environ["ROS_DOMAIN_ID"])
 

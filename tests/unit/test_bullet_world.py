@@ -9,24 +9,11 @@ import pybullet as p
 import pytest
 
 from od_grasp_planner import robot_description as rd
-from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
 from od_grasp_sim.bullet_world import ROLLING_FRICTION, SPINNING_FRICTION, BulletWorld
 
 SCENES = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "zhao2021"
 UPRIGHT = [0.0, 0.0, 0.0, 1.0]
-
-
-@pytest.fixture(scope="module")
-def catalogue():
-    return load_catalogue()
-
-
-@pytest.fixture
-def world(catalogue):
-    w = BulletWorld(catalogue)
-    yield w
-    w.close()
 
 
 def test_object_comes_to_rest_on_the_table_top(world, catalogue):

@@ -7,35 +7,21 @@ import numpy as np
 import pytest
 
 from od_grasp_planner.candidates import CandidateParams, _hits_table, select_candidates
-from od_grasp_planner.grasp_database import GraspDatabase
 from od_grasp_planner.grasp_stability import boxes_overlap
-from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.robot_description import gripper_boxes
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
 from od_grasp_planner.transforms import (
     angle_between,
-    make_transform,
-    matrix_to_pose,
     quaternion_to_matrix,
     rotation_about_axis,
 )
+from tests.conftest import scene_object
 
 SCENES = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "zhao2021"
 TABLE_TOP = 0.02
 
 
-@pytest.fixture(scope="module")
-def catalogue():
-    return load_catalogue()
-
-
-@pytest.fixture(scope="module")
-def database(catalogue, tmp_path_factory):
-    return GraspDatabase.load(catalogue, cache_dir=tmp_path_factory.mktemp("grasps"))
-
-
-def _obj(name, rotation, position):
-    return SceneObject(name, matrix_to_pose(make_transform(rotation, np.asarray(position, dtype=float))))
+_obj = scene_object
 
 
 def _box_points(world_from_tip, opening, n=5):

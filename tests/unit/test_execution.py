@@ -11,25 +11,12 @@ import pytest
 
 from od_grasp_planner import robot_description as rd
 from od_grasp_planner.clear_table import RobotBackend, fallen_objects
-from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.scene_files import Scene, SceneObject
 from od_grasp_planner.transforms import matrix_to_quaternion
 from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend, check_lift
 
 UPRIGHT = [0.0, 0.0, 0.0, 1.0]
-
-
-@pytest.fixture(scope="module")
-def catalogue():
-    return load_catalogue()
-
-
-@pytest.fixture
-def world(catalogue):
-    w = BulletWorld(catalogue)
-    yield w
-    w.close()
 
 
 def _tip(x: float, y: float, z: float) -> np.ndarray:

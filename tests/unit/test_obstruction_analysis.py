@@ -9,9 +9,7 @@ import pytest
 from od_grasp_planner import obstruction_analysis
 from od_grasp_planner.candidates import select_candidates
 from od_grasp_planner.core_benchmark import random_pile
-from od_grasp_planner.grasp_database import GraspDatabase
 from od_grasp_planner.grasp_stability import boxes_overlap
-from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.obstruction_analysis import RAY_DIRECTIONS, analyse_obstruction
 from od_grasp_planner.order_search import plan_order
 from od_grasp_planner.plan_types import GraspCandidate
@@ -23,24 +21,14 @@ from od_grasp_planner.ray_casting import (
     ray_box_hits,
     ray_cylinder_hits,
 )
-from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
-from od_grasp_planner.transforms import make_transform, matrix_to_pose
+from od_grasp_planner.scene_files import Scene, load_scene_file
+from od_grasp_planner.transforms import make_transform
+from tests.conftest import scene_object
 
 SCENES = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "zhao2021"
 
 
-@pytest.fixture(scope="module")
-def catalogue():
-    return load_catalogue()
-
-
-@pytest.fixture(scope="module")
-def database(catalogue, tmp_path_factory):
-    return GraspDatabase.load(catalogue, cache_dir=tmp_path_factory.mktemp("grasps"))
-
-
-def _obj(name, rotation, position):
-    return SceneObject(name, matrix_to_pose(make_transform(rotation, np.asarray(position, dtype=float))))
+_obj = scene_object
 
 
 def _analyse(scene, catalogue, database):
