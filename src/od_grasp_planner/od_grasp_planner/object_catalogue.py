@@ -11,9 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from od_grasp_planner.resources import package_data_path
+from od_grasp_planner.resources import read_config_yaml
 
 SHAPES = ("cylinder", "box")
 
@@ -161,9 +160,5 @@ def parse_catalogue(data: object, source: str = "<catalogue>") -> Catalogue:
 
 def load_catalogue(path: str | Path | None = None) -> Catalogue:
     """Load and validate the object catalogue (default: this package's config/objects.yaml)."""
-    path = Path(path) if path is not None else package_data_path("od_grasp_planner", "config", "objects.yaml")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise CatalogueError(f"{path}: cannot read catalogue: {exc}") from exc
+    data, path = read_config_yaml(path, "od_grasp_planner", "objects.yaml", CatalogueError, "catalogue")
     return parse_catalogue(data, str(path))

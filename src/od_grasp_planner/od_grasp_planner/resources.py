@@ -10,6 +10,8 @@ import os
 import sys
 from pathlib import Path
 
+import yaml
+
 
 def package_data_path(package: str, *parts: str) -> Path:
     """Path of ``parts`` under ``package``'s data directory (source tree first, then share/)."""
@@ -24,3 +26,15 @@ def package_data_path(package: str, *parts: str) -> Path:
             return candidate
     looked = ", ".join(map(str, candidates))
     raise FileNotFoundError(f"{'/'.join(parts)} of package {package} not found (looked in {looked})")
+
+
+def read_config_yaml(path: str | Path | None, package: str, name: str, error: type[Exception], what: str):
+    """Parse a YAML file (default: ``package``'s config/``name``); ``error`` names the file on failure.
+
+    Returns (parsed document, the path read).
+    """
+    path = Path(path) if path is not None else package_data_path(package, "config", name)
+    try:
+        return yaml.safe_load(path.read_text()), path
+    except (OSError, yaml.YAMLError) as exc:
+        raise error(f"{path}: cannot read {what}: {exc}") from exc

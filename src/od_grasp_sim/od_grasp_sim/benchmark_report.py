@@ -72,26 +72,28 @@ def write_plots(summary: list[dict], out: Path) -> list[Path]:
         ns = [r["objects"] for r in rows]
         axes[0].plot(ns, [100 * r["picked"] / max(1, r["total_objects"]) for r in rows], "o-", label=method.upper())
         axes[1].plot(ns, [r["fallen"] for r in rows], "o-", label=method.upper())
-    axes[0].set(xlabel="objects per scene N", ylabel="picked (% of objects)", title="Picked")
-    axes[1].set(xlabel="objects per scene N", ylabel="fallen objects (total)", title="Fallen")
-    for ax in axes:
-        ax.legend()
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    paths.append(out / "picked_fallen.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    axes[0].set(ylabel="picked (% of objects)", title="Picked")
+    axes[1].set(ylabel="fallen objects (total)", title="Fallen")
+    paths.append(_finish(plt, fig, axes, out / "picked_fallen.png"))
 
     fig, ax = plt.subplots(figsize=(5, 4))
     for method in methods:
         rows = [r for r in summary if r["method"] == method]
         per_pick = [sum(r["timings_s"].values()) / max(1, r["picked"]) for r in rows]
         ax.plot([r["objects"] for r in rows], [1000 * v for v in per_pick], "o-", label=method.upper())
-    ax.set(xlabel="objects per scene N", ylabel="planning time per pick (ms)", title="Planning time")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    paths.append(out / "planning_time.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    ax.set(ylabel="planning time per pick (ms)", title="Planning time")
+    paths.append(_finish(plt, fig, [ax], out / "planning_time.png"))
     return paths
+
+
+def _finish(plt, fig, axes, path: Path) -> Path:
+    """Common axis labels, integer N ticks, legend and grid; save the figure as PNG and close it."""
+    for ax in axes:
+        ax.set_xlabel("objects per scene N")
+        ax.xaxis.get_major_locator().set_params(integer=True)
+        ax.legend()
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -11,10 +11,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from od_grasp_planner.object_catalogue import Catalogue
-from od_grasp_planner.resources import package_data_path
+from od_grasp_planner.resources import read_config_yaml
 from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.depth_camera import CameraParams
 from od_grasp_sim.execution import BackendConfig
@@ -117,9 +115,5 @@ def parse_sim_config(data: object, source: str = "<sim config>") -> SimConfig:
 
 def load_sim_config(path: str | Path | None = None) -> SimConfig:
     """Load config/sim.yaml (default: this package's) into a SimConfig."""
-    path = Path(path) if path is not None else package_data_path("od_grasp_sim", "config", "sim.yaml")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise SimConfigError(f"{path}: cannot read simulation config: {exc}") from exc
+    data, path = read_config_yaml(path, "od_grasp_sim", "sim.yaml", SimConfigError, "simulation config")
     return parse_sim_config(data, str(path))

@@ -11,9 +11,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from od_grasp_planner.resources import package_data_path
+from od_grasp_planner.resources import read_config_yaml
 
 
 class PerceptionConfigError(ValueError):
@@ -115,11 +113,8 @@ def params_from_mapping(values: dict, source: str = "<parameters>") -> Perceptio
 
 def load_perception_params(path: str | Path | None = None) -> PerceptionParams:
     """Read ``perception_node.ros__parameters`` of a YAML file (default: config/perception.yaml)."""
-    path = Path(path) if path is not None else package_data_path("od_perception", "config", "perception.yaml")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise PerceptionConfigError(f"{path}: cannot read perception parameters: {exc}") from exc
+    data, path = read_config_yaml(path, "od_perception", "perception.yaml", PerceptionConfigError,
+                                  "perception parameters")
     try:
         values = data["perception_node"]["ros__parameters"]
     except (TypeError, KeyError):
