@@ -58,22 +58,36 @@ def test_unreachable_and_colliding_candidates_are_skipped_with_reasons(model):
     narrow = _side_grasp(CAN, grasp_id=2, opening_m=0.05)  # fingers would go through the can
     good = _side_grasp(CAN, grasp_id=3)
     result = plan_configuration([far, narrow, good], HOME_JOINTS, model)
-    assert result.success and result.trials == 3 and result.candidate is good
+    # The unreachable one is skipped by IK alone: listed, but not a motion-planning trial.
+    assert result.success and result.trials == 2 and result.unreachable == 1 and result.candidate is good
     reasons = {gid: reason for _name, gid, reason in result.attempts}
     assert "no IK" in reasons[1]
     assert "collision" in reasons[2]
     assert reasons[3] == "feasible"
 
     only_far = plan_configuration([far], HOME_JOINTS, model)
-    assert not only_far.success and only_far.candidate is None and only_far.trials == 1
+    assert not only_far.success and only_far.candidate is None
+    assert only_far.trials == 0 and only_far.unreachable == 1
     assert "no IK" in only_far.reason
     assert plan_configuration([], HOME_JOINTS, model).reason == "no grasp candidates"
 
 
 def test_trial_limit_stops_the_search(model):
-    far = _side_grasp(np.array([1.5, 0.0, 0.1]))
-    result = plan_configuration([far, far, _side_grasp(CAN)], HOME_JOINTS, model, ConfigurationParams(max_trials=2))
+    narrow = _side_grasp(CAN, opening_m=0.05)  # reachable, but the fingers would go through the can
+    result = plan_configuration([narrow, narrow, _side_grasp(CAN)], HOME_JOINTS, model,
+                                ConfigurationParams(max_trials=2))
     assert not result.success and result.trials == 2 and "limit" in result.reason
+
+
+def test_a_grasp_the_arm_cannot_lift_from_is_not_feasible(model):
+    # The same reachable side grasp; asking for a 1 m straight lift (beyond the arm's reach
+    # above the table) makes it infeasible, with the lift named as the reason.
+    good = _side_grasp(CAN)
+    assert plan_configuration([good], HOME_JOINTS, model).success
+    strict = ConfigurationParams(lift_check_m=1.0, lift_min_fraction=0.9)
+    result = plan_configuration([good], HOME_JOINTS, model, strict)
+    assert not result.success and result.trials == 1
+    assert "lift" in result.attempts[0][2] and "no IK" in result.attempts[0][2]
 
 
 def test_retreat_lifts_straight_up_and_moves_reach_drop_and_home(model):

@@ -3,8 +3,8 @@
 One cycle: observe the table -> plan (OD or GR, pipeline.py) -> open the gripper -> follow the
 path to the pre-grasp -> straight approach -> close until the fingers stall -> lift straight up ->
 re-observe and verify the object rose with the hand -> carry to the drop pose, release; the next
-cycle starts from there. After a failed grasp the hand opens and the arm returns home first.
-Grasps found out of reach (no IK solution) are not tried again while their object has not moved.
+cycle starts from there. After a failed grasp the hand opens and the arm returns home first (when
+the hand is stuck at the object: lifting straight up, else backing out along the approach axis).
 After each cycle the fallen-object rule compares the observation before the cycle with the one
 after it. The loop ends when the table is empty (success), when no feasible grasp remains
 (the objects left are "aborted"), on cancel, or on a robot fault.
@@ -27,11 +27,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from od_grasp_planner.configuration_planning import OUT_OF_REACH, plan_retreat, plan_to_joints
+from od_grasp_planner.configuration_planning import plan_retreat, plan_to_joints
 from od_grasp_planner.kinematics import forward_kinematics
 from od_grasp_planner.motion_planning import plan_cartesian_line, time_parameterise
 from od_grasp_planner.pipeline import STAGES, PlannerContext, TablePlan, plan_table
-from od_grasp_planner.robot_description import DROP_JOINTS, HOME_JOINTS, MAX_OPENING_M
+from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, DROP_JOINTS, HOME_JOINTS, MAX_OPENING_M
 from od_grasp_planner.scene_files import Scene
 
 FALLEN_X_RANGE = (0.5, 0.8)
@@ -116,6 +116,7 @@ class ClearTableResult:
     aborted: list[str] = field(default_factory=list)
     failed_grasps: int = 0
     trials: int = 0
+    unreachable: int = 0
     cycles: int = 0
     planning_timings_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     execution_time_s: float = 0.0
@@ -156,24 +157,7 @@ class _Run:
         self.result = ClearTableResult()
         self.cycle = 0
         self.excluded: set[tuple[str, int]] = set()
-        self.out_of_reach: dict[tuple[str, int], np.ndarray] = {}
         self.failures: dict[str, int] = {}
-
-    def remember_out_of_reach(self, scene: Scene, plan: TablePlan) -> None:
-        """Grasps that had no IK solution, with their object's pose at the time."""
-        for name, grasp_id, reason in plan.attempts:
-            if reason == OUT_OF_REACH:
-                self.out_of_reach[(name, grasp_id)] = scene.get(name).pose
-
-    def still_out_of_reach(self, scene: Scene) -> set[tuple[str, int]]:
-        """Grasps known to be out of reach whose object has not moved since (1 mm, 0.01 rad):
-        inverse kinematics depends on nothing else, so trying them again is a wasted trial."""
-        now = {o.name: o.pose for o in scene.objects}
-        return {
-            key for key, pose in self.out_of_reach.items()
-            if key[0] in now and np.abs(now[key[0]][:3] - pose[:3]).max() < 1e-3
-            and abs(abs(float(np.dot(now[key[0]][3:], pose[3:]))) - 1.0) < 1e-5
-        }
 
     def say(self, stage: str, name: str = "", message: str = "") -> None:
         if self.feedback is not None:
@@ -258,10 +242,27 @@ class _Run:
         if step.success:
             return ""
         # Stuck against something (fingers at the table or an object after a failed grasp): lift
-        # clear first, then plan home again.
+        # clear first, then plan home again; failing that, back out along the approach axis (the
+        # way the hand came in) and plan again.
         if self.lift(name).success and self.go_to(HOME_JOINTS, "home").success:
             return ""
+        if self.back_out().success and self.go_to(HOME_JOINTS, "home").success:
+            return ""
         return step.reason
+
+    def back_out(self) -> StepResult:
+        """Move the tip straight back along its approach axis (tip -x) by twice the approach
+        distance, ignoring only what the hand touches now: the hand came in along this line."""
+        model = self.context.collision_model
+        q = self.backend.joint_positions()
+        touching = tuple({b for _, b in model.check(q).pairs})
+        start = forward_kinematics(q)
+        end = start.copy()
+        end[:3, 3] -= 2.0 * APPROACH_DISTANCE_M * start[:3, 0]
+        back = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
+        if back.fraction < 0.25:
+            return StepResult(False, f"back-out blocked after {back.fraction:.0%}: {back.reason}")
+        return self.move(back.path, "back out")
 
     def raise_hand(self, opening_m: float) -> StepResult:
         """Before carrying: move the tip straight up to carry_height_m (as far as reachable), so the
@@ -315,10 +316,10 @@ class _Run:
             self.cycle += 1
             self.say("plan", "", f"{len(scene.objects)} objects: {', '.join(scene.names)}")
             plan = self.planner(scene, self.method, self.backend.joint_positions(), self.context,
-                                excluded_grasps=self.excluded | self.still_out_of_reach(scene))
-            self.remember_out_of_reach(scene, plan)
+                                excluded_grasps=self.excluded)
             r.plans.append(plan)
             r.trials += plan.trials
+            r.unreachable += plan.unreachable
             for k, v in plan.timings_s.items():
                 r.planning_timings_s[k] = r.planning_timings_s.get(k, 0.0) + v
             if not plan.success:

@@ -1,6 +1,8 @@
 """Grasp configuration planning (Zhao et al. 2021, Algorithm 3) and the executor's other motions.
 
-Candidates are tried in the given order; each try is one motion-planning trial:
+Candidates are tried in the given order. A candidate whose pre-grasp has no IK solution is skipped
+at once [ours: closed-form IK decides it in ~0.1 ms; the authors' MoveIt calls counted it as a
+trial]; every other candidate tried is one motion-planning trial:
 1. IK of the pre-grasp tip pose (world_from_pregrasp), all solutions sorted by joint distance to the
    start; solutions in collision (gripper at the candidate's opening + opening_margin_m) are skipped;
 2. for each remaining solution, the straight approach (APPROACH_DISTANCE_M along the tip x axis) by
@@ -8,9 +10,15 @@ Candidates are tried in the given order; each try is one motion-planning trial:
    fingers are opened around it by construction; zero padding). The trial needs
    fraction >= approach_min_fraction (0.7 as in the reference); the reached part is returned and
    the fraction reported;
-3. a joint path from the start to that pre-grasp (straight segment first, else RRTConnect sharing
+3. [ours] from the approach's end, a straight lift of the tip by lift_check_m (the executor lifts
+   0.10 m after closing) must be kinematically feasible (IK along the line, within the joint
+   limits) for at least lift_min_fraction of it: a grasp the arm can close but not lift from (the
+   wrist at its reach limit, typically a steep grasp at the table's far side) would leave the hand
+   stuck at the object. Collisions are not checked here: the executor's lift ignores what the
+   hand touches, and moving straight up cannot push into the table or the objects below;
+4. a joint path from the start to that pre-grasp (straight segment first, else RRTConnect sharing
    the trial's planning_time_limit_s).
-The first candidate passing all three is the result. Units: metres, radians, seconds.
+The first candidate passing all four is the result. Units: metres, radians, seconds.
 """
 
 from __future__ import annotations
@@ -54,6 +62,8 @@ class ConfigurationParams:
             executor's pre-grasp opening; clear_table opens opening_m + 0.01).
         approach_step_m: tip spacing along straight lines, metres.
         resolution_rad: collision-check spacing along joint motions, radians.
+        lift_check_m: straight lift checked from the grasp (0 = no check), metres.
+        lift_min_fraction: least feasible share of that lift (the executor gives up below 0.5).
     """
 
     planning_time_limit_s: float = 1.0
@@ -64,11 +74,19 @@ class ConfigurationParams:
     opening_margin_m: float = 0.01
     approach_step_m: float = 0.005
     resolution_rad: float = DEFAULT_RESOLUTION_RAD
+    lift_check_m: float = 0.10
+    lift_min_fraction: float = 0.5
 
 
 @dataclass
 class ConfigurationResult:
-    """Outcome of plan_configuration; ``attempts`` holds (object_name, grasp_id, reason) per trial."""
+    """Outcome of plan_configuration.
+
+    ``attempts`` holds (object_name, grasp_id, reason) per candidate looked at; ``trials`` counts
+    the motion-planning trials among them, ``unreachable`` the candidates skipped because their
+    pre-grasp has no IK solution (no trial is spent on those, and they do not use up an object's
+    max_trials_per_object).
+    """
 
     success: bool
     candidate: GraspCandidate | None = None
@@ -79,6 +97,7 @@ class ConfigurationResult:
     approach_path: np.ndarray = field(default_factory=lambda: _EMPTY.copy())
     approach_fraction: float = 0.0
     trials: int = 0
+    unreachable: int = 0
     reason: str = ""
     time_s: float = 0.0
     attempts: list[tuple[str, int, str]] = field(default_factory=list)
@@ -110,6 +129,11 @@ def _try_candidate(
         if approach.fraction < params.approach_min_fraction:
             reasons.append(f"approach {approach.fraction:.0%} feasible ({approach.reason})")
             continue
+        if params.lift_check_m > 0:
+            lift = _reachable_lift(approach.path[-1], params)
+            if lift.fraction < params.lift_min_fraction:
+                reasons.append(f"lift {lift.fraction:.0%} feasible ({lift.reason})")
+                continue
         remaining = params.planning_time_limit_s - (time.perf_counter() - t0)
         if remaining <= 0:
             reasons.append("trial time limit reached")
@@ -120,6 +144,19 @@ def _try_candidate(
         reasons.append(f"no path to the pre-grasp ({motion.reason})")
     summary = "; ".join(f"{n}x {r}" if n > 1 else r for r, n in _count(reasons))
     return None, None, None, f"{len(solutions)} IK solutions: {summary}"
+
+
+def _reachable_lift(q_grasp: np.ndarray, params: ConfigurationParams) -> CartesianPath:
+    """The straight lift by params.lift_check_m from q_grasp, checked for IK continuity only."""
+    start = forward_kinematics(np.asarray(q_grasp, dtype=float))
+    end = start.copy()
+    end[2, 3] += params.lift_check_m
+    return plan_cartesian_line(q_grasp, start, end, _always_valid, params.approach_step_m,
+                               resolution_rad=params.resolution_rad)
+
+
+def _always_valid(_q: np.ndarray) -> bool:
+    return True
 
 
 def _count(reasons: list[str]) -> list[tuple[str, int]]:
@@ -163,6 +200,11 @@ def plan_configuration(
         count = per_object.get(candidate.object_name, 0)
         if params.max_trials_per_object and count >= params.max_trials_per_object:
             continue
+        if len(inverse_kinematics(candidate.world_from_pregrasp, q_ref=start)) == 0:
+            # Closed-form IK settles reachability in ~0.1 ms: not a motion-planning trial.
+            result.unreachable += 1
+            result.attempts.append((candidate.object_name, candidate.grasp_id, OUT_OF_REACH))
+            continue
         per_object[candidate.object_name] = count + 1
         result.trials += 1
         q_pre, approach, motion, reason = _try_candidate(candidate, start, collision_model, params, params.seed + index)
@@ -177,6 +219,8 @@ def plan_configuration(
         break
     else:
         result.reason = f"none of {result.trials} trials was feasible"
+        if result.unreachable:
+            result.reason += f" ({result.unreachable} candidates out of reach)"
     if not result.success and result.attempts:
         result.reason += f"; last: {result.attempts[-1][2]}"
     result.time_s = time.perf_counter() - t0

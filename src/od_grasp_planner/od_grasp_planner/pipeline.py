@@ -86,6 +86,7 @@ class TablePlan:
     path_to_pregrasp: np.ndarray | None = None
     approach_path: np.ndarray | None = None
     trials: int = 0
+    unreachable: int = 0
     attempts: list[tuple[str, int, str]] = field(default_factory=list)
     num_candidates: int = 0
     timings_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
@@ -99,6 +100,7 @@ class TablePlan:
                 "tip_pose": [float(v) for v in matrix_to_pose(self.candidate.world_from_grasp)],
                 "joints": [float(v) for v in self.q_pregrasp],
                 "trials": int(self.trials),
+                "unreachable": int(self.unreachable),
             }
         matrix = self.matrix if self.matrix is not None else np.zeros((0, 0))
         return {
@@ -183,6 +185,7 @@ def plan_table(
     result = plan_configuration(attempts, start_q, context.collision_model, context.params.configuration)
     plan.timings_s["configuration"] = time.perf_counter() - t0
     plan.trials = int(result.trials)
+    plan.unreachable = int(result.unreachable)
     plan.attempts = list(result.attempts)
     plan.success = bool(result.success)
     if result.success:

@@ -104,6 +104,7 @@ def run_scene(
         "aborted": len(result.aborted),
         "failed_grasps": result.failed_grasps,
         "trials": result.trials,
+        "unreachable": result.unreachable,
         "cleared": bool(result.success),
         "timings_s": {k: float(t.get(k, 0.0)) for k in ("candidates", "obstruction", "order", "configuration")},
         "execution_s": float(result.execution_time_s),

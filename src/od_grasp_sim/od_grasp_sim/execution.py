@@ -158,7 +158,12 @@ class BulletBackend:
             times, positions = np.concatenate([[0.0], times]), np.vstack([q_now, positions])
         elif np.abs(positions[0] - q_now).max() > self.config.start_tolerance_rad:
             return self._fail("start_mismatch: the first point is not the current joint position", q_now)
-        if np.any(positions < rd.JOINT_LOWER - 1e-6) or np.any(positions > rd.JOINT_UPPER + 1e-6):
+        # The first point is where the arm is; an arm pushed slightly past a limit (contact, a
+        # joint resting on its stop) may still move back in, so only the later points are strict.
+        first_ok = np.all(np.abs(np.clip(positions[0], rd.JOINT_LOWER, rd.JOINT_UPPER) - positions[0])
+                          <= self.config.start_tolerance_rad)
+        later = positions[1:]
+        if not first_ok or np.any(later < rd.JOINT_LOWER - 1e-6) or np.any(later > rd.JOINT_UPPER + 1e-6):
             return self._fail("joint_limits: a trajectory point is outside the joint limits", q_now)
         if len(times) > 1:
             speeds = np.abs(np.diff(positions, axis=0)) / np.diff(times)[:, None]
@@ -184,8 +189,10 @@ class BulletBackend:
                 contacts |= self._robot_contacts()
             if error > cfg.max_tracking_error_rad:
                 self.robot.command_arm(self.joint_positions())
+                contacts |= self._robot_contacts()
+                against = f" (touching {', '.join(sorted(contacts))})" if contacts else " (blocked?)"
                 return self._fail(
-                    f"tracking_error: the arm lagged {error:.3f} rad behind the trajectory (blocked?)",
+                    f"tracking_error: the arm lagged {error:.3f} rad behind the trajectory{against}",
                     self.joint_positions(), worst, k * dt, contacts,
                 )
         goal = positions[-1]

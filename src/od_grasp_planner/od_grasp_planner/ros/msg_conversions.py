@@ -362,6 +362,7 @@ def msg_to_plan(msg: GraspPlan, reason: str | None = None):
     """pipeline.TablePlan from a GraspPlan (the first grasp becomes the candidate; paths keep their
     positions, the loop re-times them). ``reason`` overrides the message's text."""
     from od_grasp_planner.pipeline import STAGES, TablePlan
+    from od_grasp_planner.configuration_planning import OUT_OF_REACH
     from od_grasp_planner.plan_types import GraspCandidate
     from od_grasp_planner.transforms import pose_to_matrix
 
@@ -373,6 +374,7 @@ def msg_to_plan(msg: GraspPlan, reason: str | None = None):
                      attempts=list(zip(msg.attempt_objects, (int(g) for g in msg.attempt_grasp_ids),
                                        msg.attempt_results, strict=True)),
                      timings_s={k: float(getattr(msg.timings, k)) for k in STAGES})
+    plan.unreachable = sum(1 for r in msg.attempt_results if r == OUT_OF_REACH)
     if msg.grasps:
         g = msg.grasps[0]
         plan.candidate = GraspCandidate(
