@@ -73,6 +73,39 @@ def test_cancel_stops_before_the_next_cycle(context):
     assert not result.success and result.message == "cancelled" and not result.picked
 
 
+@pytest.mark.slow
+def test_fallen_objects_are_judged_on_the_judge_observer(context):
+    """A perception-like observer misses an object once, right after the first pick: judged on
+    that observer it counts as fallen; judged on ground truth it does not, and it is still picked."""
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    def run(with_judge: bool):
+        world, scene = prepare_world(SceneSpec(3, 2), context.catalogue, seed=0)
+        calls = {"n": 0, "missed": None}
+
+        def flaky():
+            calls["n"] += 1
+            truth = world.object_poses()
+            if calls["n"] == 4 and truth.objects:  # the observation that closes the first cycle
+                calls["missed"] = truth.objects[0].name
+                return truth.without(calls["missed"])
+            return truth
+
+        try:
+            result = clear_table(flaky, BulletBackend(world), context, "od",
+                                 judge=world.object_poses if with_judge else None)
+        finally:
+            world.close()
+        return result, calls["missed"], scene
+
+    judged, missed, scene = run(with_judge=True)
+    assert missed is not None
+    assert judged.success and not judged.fallen and sorted(judged.picked) == sorted(scene.names)
+    naive, missed_again, _ = run(with_judge=False)
+    assert missed_again == missed and naive.fallen == [missed]
+
+
 # A random drop of ours (od-bench seed 0, N = 3, scene 33): binggan ended up standing on leshi.
 STACKED = """leshi 0.629992 0.0400008 0.12299 -3.79422e-05 -6.23764e-06 0.965931 0.258801
 dingshuji 0.709998 0.05 0.0899892 0.499993 0.499992 0.500007 0.500009

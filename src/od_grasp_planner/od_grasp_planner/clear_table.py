@@ -150,8 +150,9 @@ def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> l
 class _Run:
     """State of one clear-table run (keeps clear_table() itself short)."""
 
-    def __init__(self, observe, backend, context, method, params, feedback, should_cancel, planner):
+    def __init__(self, observe, backend, context, method, params, feedback, should_cancel, planner, judge=None):
         self.observe, self.backend, self.context, self.method = observe, backend, context, method
+        self.judge = judge
         self.planner = planner
         self.params, self.feedback, self.should_cancel = params, feedback, should_cancel
         self.result = ClearTableResult()
@@ -302,6 +303,7 @@ class _Run:
         r = self.result
         t_start = time.perf_counter()
         scene = self.observe()
+        judged = self.judge() if self.judge is not None else scene
         max_cycles = self.params.max_cycles or 3 * len(scene.objects) + 3
         while True:
             if self.should_cancel is not None and self.should_cancel():
@@ -337,10 +339,12 @@ class _Run:
             # camera); after a failure the hand may be at the table, so it returns home first.
             fault = "" if delivered else self.go_home(name)
             after = self.observe()
-            new_fallen = fallen_objects(scene, after, exclude=name)
-            if not delivered and name not in after.names:
+            judged_after = self.judge() if self.judge is not None else after
+            new_fallen = fallen_objects(judged, judged_after, exclude=name)
+            if not delivered and name not in judged_after.names:
                 new_fallen.append(name)  # not delivered, yet gone from the table: it fell off
             r.fallen += [n for n in new_fallen if n not in r.fallen]
+            judged = judged_after
             if fault:
                 r.aborted, r.message = after.names, f"robot fault: cannot return home: {fault}"
                 break
@@ -362,16 +366,21 @@ def clear_table(
     feedback: Feedback | None = None,
     should_cancel: Callable[[], bool] | None = None,
     planner: Callable[..., TablePlan] = plan_table,
+    judge: Observer | None = None,
 ) -> ClearTableResult:
     """Clear the table (see the module docstring). ``feedback(stage, object, picked, cycle, message)``
     is called at every stage; ``should_cancel()`` is polled between cycles. ``planner`` is called as
     ``plan_table(scene, method, start_q, context, excluded_grasps=...)``; the executor node passes
-    one that asks the planner node's service.
+    one that asks the planner node's service. ``judge`` (default: ``observe``) supplies the
+    observations the fallen-object rule compares; the benchmark passes the simulator's ground truth
+    when the loop itself runs on perceived poses, so that an object perception misses for a moment
+    is not counted as fallen and a real fall is not hidden by a perception error.
 
     Raises:
         ValueError: an unknown method (before anything moves).
     """
     if method not in ("od", "gr"):
         raise ValueError(f"unknown method {method!r}; expected 'od' or 'gr'")
-    run = _Run(observe, backend, context, method, params or ClearTableParams(), feedback, should_cancel, planner)
+    run = _Run(observe, backend, context, method, params or ClearTableParams(), feedback, should_cancel, planner,
+               judge)
     return run.run()

@@ -1,7 +1,8 @@
 """The whole planning call: the OD pipeline (paper Algorithm 4) and the GR baseline (Algorithm 5).
 
 OD: candidates from the grasp database (candidates.py) -> obstruction analysis (matrix M and
-T(P) per candidate, obstruction_analysis.py) -> grasp order by branch and bound minimising
+T(P) per candidate, obstruction_analysis.py; [ours] M[i][j] raised to 1 where j rests on or leans
+against i, support_relations.py) -> grasp order by branch and bound minimising
 J = sum_{t<s} M[o_t][o_s] (order_search.py) -> configuration planning (configuration_planning.py):
 objects in the planned order, each object's candidates sorted by S(P) - T(P), best first, until
 one is feasible (IK, collision-free path to the pre-grasp, straight approach). Only the first
@@ -32,6 +33,7 @@ from od_grasp_planner.obstruction_analysis import ObstructionReport, analyse_obs
 from od_grasp_planner.order_search import plan_order
 from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.support_relations import support_matrix
 from od_grasp_planner.transforms import matrix_to_pose
 
 METHODS = ("od", "gr")
@@ -76,6 +78,7 @@ class TablePlan:
     reason: str
     names: list[str]
     matrix: np.ndarray | None = None
+    support: np.ndarray | None = None
     order: list[str] = field(default_factory=list)
     order_cost: float = 0.0
     order_optimal: bool = False
@@ -164,11 +167,16 @@ def plan_table(
     if method == "od":
         t0 = time.perf_counter()
         report: ObstructionReport = analyse_obstruction(scene, context.catalogue, candidates)
-        plan.timings_s["obstruction"] = time.perf_counter() - t0
         candidates = report.candidates
-        plan.matrix = report.matrix
+        # Support relations raise M[i][j] to 1 where j rests on or leans against i [ours].
+        n = len(scene.objects)
+        plan.support = support_matrix(scene, context.catalogue)
+        matrix = report.matrix.copy()
+        matrix[:, :n] = np.maximum(matrix[:, :n], plan.support)
+        plan.matrix = matrix
+        plan.timings_s["obstruction"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        order = plan_order(report.matrix, time_limit_s=context.params.order_time_limit_s)
+        order = plan_order(matrix, time_limit_s=context.params.order_time_limit_s)
         plan.timings_s["order"] = time.perf_counter() - t0
         plan.order = [scene.names[i] for i in order.order]
         plan.order_cost, plan.order_optimal = float(order.cost), bool(order.optimal)

@@ -89,7 +89,9 @@ def run_scene(
     world, scene = prepare_world(spec, context.catalogue, seed)
     try:
         backend = BulletBackend(world)
-        result = clear_table(make_observer(world, observe_mode, seed), backend, context, method, params)
+        # Fallen objects are judged on ground truth in either mode (a physical outcome).
+        result = clear_table(make_observer(world, observe_mode, seed), backend, context, method, params,
+                             judge=world.object_poses)
     finally:
         world.close()
     t = result.planning_timings_s

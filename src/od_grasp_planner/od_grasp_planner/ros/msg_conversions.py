@@ -361,8 +361,8 @@ def obstruction_from_msg(msg: GraspPlan) -> tuple[list[str], list[str], np.ndarr
 def msg_to_plan(msg: GraspPlan, reason: str | None = None):
     """pipeline.TablePlan from a GraspPlan (the first grasp becomes the candidate; paths keep their
     positions, the loop re-times them). ``reason`` overrides the message's text."""
-    from od_grasp_planner.pipeline import STAGES, TablePlan
     from od_grasp_planner.configuration_planning import OUT_OF_REACH
+    from od_grasp_planner.pipeline import STAGES, TablePlan
     from od_grasp_planner.plan_types import GraspCandidate
     from od_grasp_planner.transforms import pose_to_matrix
 
