@@ -201,6 +201,7 @@ class _Run:
                 return False, step.reason
         self.say("close", name)
         closed = self.backend.close_gripper()
+        q_closed = self.backend.joint_positions()
         self.say("lift", name, f"gripper width {closed.width_m * 1000:.0f} mm, stalled {closed.stalled}")
         step = self.lift(name)
         if not step.success:
@@ -215,10 +216,16 @@ class _Run:
         self.say("carry", name)
         # The held object moves with the hand: plan the carry with it attached, so it does not
         # sweep through the objects still on the table.
+        # Seen in the hand, the object is attached where it is now; not seen (a perceived scene
+        # may miss an object lifted off the table), where it was grasped, relative to the hand
+        # as it closed.
         model = self.context.collision_model
-        model.set_scene(after if name in after.names else after.without(name))
         if name in after.names:
+            model.set_scene(after)
             model.attach(name, self.backend.joint_positions())
+        else:
+            model.set_scene(Scene([*after.objects, scene.get(name)], list(after.unknown)))
+            model.attach(name, q_closed)
         # The fingers are modelled at their measured closed width, not wide open.
         step = self.raise_hand(closed.width_m)
         if step.success:

@@ -34,6 +34,7 @@ from od_grasp_planner.scene_files import Scene, is_on_table
 from od_grasp_sim.bullet_world import BulletWorld
 
 DUPLICATE_POINT_RAD = 1e-9
+_CONTACT_DISTANCE_M = 0.001
 
 
 @dataclass(frozen=True)
@@ -221,7 +222,9 @@ class BulletBackend:
         names[self.world.floor_id] = "floor"
         found = set()
         for c in p.getContactPoints(bodyA=self.robot.body_id, physicsClientId=self.world.client):
-            if c[2] in names:
+            # Bullet keeps contact points up to its breaking threshold (about 2 cm) apart; only
+            # points at (or within 1 mm of) touching count as contact.
+            if c[2] in names and c[8] <= _CONTACT_DISTANCE_M:
                 found.add(names[c[2]])
         return found
 

@@ -137,10 +137,12 @@ class RobotModel:
                 physicsClientId=self.client,
             )
 
-    def touching(self, body_id: int, links: list[int] | None = None) -> list[int]:
-        """Robot link indices (among ``links``, default all) in contact with body ``body_id``."""
+    def touching(self, body_id: int, links: list[int] | None = None, within_m: float = 0.001) -> list[int]:
+        """Robot link indices (among ``links``, default all) in contact with body ``body_id``:
+        contact points at most ``within_m`` apart (Bullet also keeps points up to its breaking
+        threshold, about 2 cm, that are not touching)."""
         contacts = p.getContactPoints(self.body_id, body_id, physicsClientId=self.client)
-        found = {c[3] for c in contacts}
+        found = {c[3] for c in contacts if c[8] <= within_m}
         return sorted(found if links is None else found.intersection(links))
 
 
