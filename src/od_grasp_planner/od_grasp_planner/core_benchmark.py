@@ -32,6 +32,7 @@ from od_grasp_planner.object_catalogue import Catalogue, load_catalogue
 from od_grasp_planner.obstruction_analysis import analyse_obstruction
 from od_grasp_planner.order_search import plan_order
 from od_grasp_planner.scene_files import TABLE_TOP_Z, Scene, SceneObject, load_scene_file
+from od_grasp_planner.support_relations import support_matrix
 from od_grasp_planner.transforms import make_transform, matrix_to_pose, rotation_about_axis
 
 _Z = np.array([0.0, 0.0, 1.0])
@@ -93,16 +94,18 @@ def _summary(label: str, times: list[tuple[float, float]], extra: str = "") -> s
 
 def bench_scenes(label: str, scenes: list[Scene], catalogue: Catalogue, database: GraspDatabase, repeats: int):
     """Print candidate and obstruction timings over scenes; return their obstruction matrices."""
-    t_cand, t_obs, counts, matrices = [], [], [], []
+    t_cand, t_obs, t_sup, counts, matrices = [], [], [], [], []
     for scene in scenes:
         cands = select_candidates(scene, catalogue, database)
         t_cand.append(_time_call(lambda s=scene: select_candidates(s, catalogue, database), repeats))
         t_obs.append(_time_call(lambda s=scene, c=cands: analyse_obstruction(s, catalogue, c), repeats))
+        t_sup.append(_time_call(lambda s=scene: support_matrix(s, catalogue), repeats))
         counts.append(len(cands))
         matrices.append(analyse_obstruction(scene, catalogue, cands).matrix)
     info = f"({len(scenes)} scenes, {int(statistics.median(counts))} candidates median)"
     print(_summary(f"select_candidates, {label}", t_cand))
     print(_summary(f"analyse_obstruction, {label}", t_obs, info))
+    print(_summary(f"support_matrix, {label}", t_sup))
     return matrices
 
 
