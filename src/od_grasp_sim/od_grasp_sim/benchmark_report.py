@@ -29,6 +29,9 @@ def summarise(runs: list[dict]) -> list[dict]:
     for (method, n), rows in sorted(groups.items(), key=lambda kv: (kv[0][1], kv[0][0] != "od")):
         row = {"method": method, "objects": n, "scenes": len(rows)}
         row.update({k: int(sum(r[k] for r in rows)) for k in SUMMED})
+        # Candidates skipped because their pre-grasp had no IK solution (not trials; older run
+        # files lack the field).
+        row["unreachable"] = int(sum(r.get("unreachable", 0) for r in rows))
         row["aborted_scenes"] = sum(1 for r in rows if r["aborted"] > 0)
         row["cleared_scenes"] = sum(1 for r in rows if r["cleared"])
         stages = ("obstruction", "order", "configuration")
@@ -41,18 +44,21 @@ def summarise(runs: list[dict]) -> list[dict]:
 def markdown_table(summary: list[dict]) -> str:
     lines = [
         "| N | method | scenes | picked | fallen | aborted objs (scenes) | cleared | trials | trials/pick | "
-        "obstruction s | order s | configuration s | published picked / fallen / trials |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "IK-skipped | (trials + IK-skipped)/pick | obstruction s | order s | configuration s | "
+        "published picked / fallen / trials |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary:
         pub = PUBLISHED.get((r["method"], r["objects"]))
         pub_text = f"{pub[0]}/{r['objects'] * 50}, {pub[1]}, {pub[3]}" if pub else "-"
         per_pick = r["trials"] / r["picked"] if r["picked"] else float("nan")
+        skipped = r.get("unreachable", 0)
+        with_skipped = (r["trials"] + skipped) / r["picked"] if r["picked"] else float("nan")
         t = r["timings_s"]
         lines.append(
             f"| {r['objects']} | {r['method']} | {r['scenes']} | {r['picked']}/{r['total_objects']} | {r['fallen']} | "
             f"{r['aborted']} ({r['aborted_scenes']}) | {r['cleared_scenes']} | {r['trials']} | {per_pick:.2f} | "
-            f"{t['obstruction']:.3f} | {t['order']:.4f} | {t['configuration']:.2f} | {pub_text} |"
+            f"{skipped} | {with_skipped:.2f} | {t['obstruction']:.3f} | {t['order']:.4f} | {t['configuration']:.2f} | {pub_text} |"
         )
     return "\n".join(lines) + "\n"
 
