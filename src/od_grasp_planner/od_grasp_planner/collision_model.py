@@ -73,10 +73,11 @@ def _box_object(half_extents: np.ndarray) -> fcl.CollisionObject:
     return fcl.CollisionObject(fcl.Box(*h.tolist()), fcl.Transform())
 
 
-def _model_geometry(model: ObjectModel) -> fcl.CollisionGeometry:
+def _model_geometry(model: ObjectModel, padding_m: float = 0.0) -> fcl.CollisionGeometry:
+    """The object's primitive, grown by ``padding_m`` on every side."""
     if model.shape == "cylinder":
-        return fcl.Cylinder(model.radius, model.height)
-    return fcl.Box(*(2.0 * np.asarray(model.half_extents)).tolist())
+        return fcl.Cylinder(model.radius + padding_m, model.height + 2.0 * padding_m)
+    return fcl.Box(*(2.0 * (np.asarray(model.half_extents) + padding_m)).tolist())
 
 
 def _translation(offset: np.ndarray) -> np.ndarray:
@@ -99,8 +100,12 @@ class CollisionModel:
     Usage: ``model = CollisionModel(catalogue); model.set_scene(scene); model.is_valid(q, opening_m)``.
     """
 
-    def __init__(self, catalogue: Catalogue, tool_offset_m: float = TOOL_OFFSET_M):
+    def __init__(self, catalogue: Catalogue, tool_offset_m: float = TOOL_OFFSET_M, object_padding_m: float = 0.0):
+        """``object_padding_m``: scene objects (and unknown boxes) are grown by this much on every
+        side from the next set_scene on; a margin for poses known only to a few millimetres
+        (perceived). 0 with ground truth, as the authors' planner (no padding)."""
         self._catalogue = catalogue
+        self.object_padding_m = float(object_padding_m)
         self._flange_from_tip = flange_from_tip(tool_offset_m)
         self._bodies: list[_Body] = []
         for index, name in enumerate(LINK_NAMES):
@@ -121,15 +126,19 @@ class CollisionModel:
     # ----------------------------------------------------------------- scene and attachment
     def set_scene(self, scene: Scene) -> None:
         """Replace the environment objects (table and floor stay). Unknown catalogue names raise KeyError."""
+        if not (np.isfinite(self.object_padding_m) and 0.0 <= self.object_padding_m <= 0.05):
+            raise ValueError(f"object_padding_m must be within 0..0.05 m, got {self.object_padding_m}")
+        pad = self.object_padding_m
         env = {name: self._env[name] for name in STATIC_NAMES}
         for obj in scene.objects:
             t = obj.world_from_object
             env[obj.name] = fcl.CollisionObject(
-                _model_geometry(self._catalogue.get(obj.name)), fcl.Transform(t[:3, :3], t[:3, 3])
+                _model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
             )
         for k, (centre, half) in enumerate(scene.unknown):
             env[f"unknown_{k}"] = fcl.CollisionObject(
-                fcl.Box(*(2.0 * np.asarray(half, dtype=float)).tolist()), fcl.Transform(np.eye(3), np.asarray(centre))
+                fcl.Box(*(2.0 * (np.asarray(half, dtype=float) + pad)).tolist()),
+                fcl.Transform(np.eye(3), np.asarray(centre)),
             )
         self._env = env
         self._scene = scene

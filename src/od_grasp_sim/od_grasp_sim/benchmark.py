@@ -24,6 +24,7 @@ from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.scene_generation import generate_scene
 
 OBSERVE_MODES = ("ground_truth", "perception")
+PERCEPTION_PADDING_M = 0.005  # collision padding of scene objects when planning on perceived poses
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,8 @@ def run_scene(
 ) -> dict:
     """Clear one table; returns the per-scene record of results.json."""
     t0 = time.perf_counter()
+    # Perceived poses are good to a few millimetres: keep that margin from the objects.
+    context.collision_model.object_padding_m = PERCEPTION_PADDING_M if observe_mode == "perception" else 0.0
     world, scene = prepare_world(spec, context.catalogue, seed)
     try:
         backend = BulletBackend(world)

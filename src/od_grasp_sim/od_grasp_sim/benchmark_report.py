@@ -58,7 +58,8 @@ def markdown_table(summary: list[dict]) -> str:
         lines.append(
             f"| {r['objects']} | {r['method']} | {r['scenes']} | {r['picked']}/{r['total_objects']} | {r['fallen']} | "
             f"{r['aborted']} ({r['aborted_scenes']}) | {r['cleared_scenes']} | {r['trials']} | {per_pick:.2f} | "
-            f"{skipped} | {with_skipped:.2f} | {t['obstruction']:.3f} | {t['order']:.4f} | {t['configuration']:.2f} | {pub_text} |"
+            f"{skipped} | {with_skipped:.2f} | {t['obstruction']:.3f} | {t['order']:.4f} | {t['configuration']:.2f} | "
+            f"{pub_text} |"
         )
     return "\n".join(lines) + "\n"
 
