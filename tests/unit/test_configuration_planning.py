@@ -103,3 +103,19 @@ def test_retreat_lifts_straight_up_and_moves_reach_drop_and_home(model):
     np.testing.assert_allclose(carry.path[-1], DROP_JOINTS)
     back = plan_to_joints(DROP_JOINTS, HOME_JOINTS, model)
     assert back.success and back.path.shape[1] == 6
+
+
+def test_object_padding_keeps_a_margin_from_scene_objects():
+    # The side grasp leaves 1 cm between each pad and the can (opening 0.09 + 0.01 margin, radius
+    # 0.035): feasible without padding, in collision once the can grows by 2 cm.
+    padded = CollisionModel(load_catalogue(), object_padding_m=0.02)
+    scene = Scene([SceneObject("binggan", np.concatenate([CAN, [0, 0, 0, 1]]))])
+    padded.set_scene(scene)
+    result = plan_configuration([_side_grasp(CAN)], HOME_JOINTS, padded)
+    assert not result.success and "collision" in result.attempts[0][2]
+    padded.object_padding_m = 0.0
+    padded.set_scene(scene)
+    assert plan_configuration([_side_grasp(CAN)], HOME_JOINTS, padded).success
+    padded.object_padding_m = float("nan")
+    with pytest.raises(ValueError, match="object_padding_m"):
+        padded.set_scene(scene)
