@@ -24,7 +24,6 @@ from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.scene_generation import generate_scene
 
 OBSERVE_MODES = ("ground_truth", "perception")
-PERCEPTION_PADDING_M = 0.005  # collision padding of scene objects when planning on perceived poses
 
 
 @dataclass(frozen=True)
@@ -84,11 +83,12 @@ def run_scene(
     seed: int = 0,
     observe_mode: str = "ground_truth",
     params: ClearTableParams | None = None,
+    object_padding_m: float = 0.0,
 ) -> dict:
-    """Clear one table; returns the per-scene record of results.json."""
+    """Clear one table; returns the per-scene record of results.json. ``object_padding_m``: the
+    collision model's margin around scene objects (see CollisionModel)."""
     t0 = time.perf_counter()
-    # Perceived poses are good to a few millimetres: keep that margin from the objects.
-    context.collision_model.object_padding_m = PERCEPTION_PADDING_M if observe_mode == "perception" else 0.0
+    context.collision_model.object_padding_m = object_padding_m
     world, scene = prepare_world(spec, context.catalogue, seed)
     try:
         backend = BulletBackend(world)

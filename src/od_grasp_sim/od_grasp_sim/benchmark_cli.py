@@ -33,6 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
     p.add_argument("--observe", choices=OBSERVE_MODES, default="ground_truth", help="ground truth or perception")
     p.add_argument("--out", type=Path, required=True, help="output folder (resumes if it holds runs.jsonl)")
+    p.add_argument("--object-padding", type=float, default=0.0, metavar="M",
+                   help="collision padding around scene objects, m (default 0)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     return p
 
@@ -53,14 +55,14 @@ def _specs(args: argparse.Namespace) -> list[SceneSpec]:
     return [SceneSpec(n, i + 1) for n in args.objects for i in range(args.scenes)]
 
 
-def _worker(job: tuple[SceneSpec, str, int, str]) -> dict:
+def _worker(job: tuple[SceneSpec, str, int, str, float]) -> dict:
     global _CONTEXT
     from od_grasp_planner.pipeline import PlannerContext
 
     if _CONTEXT is None:
         _CONTEXT = PlannerContext.create()
-    spec, method, seed, observe = job
-    return run_scene(spec, method, _CONTEXT, seed=seed, observe_mode=observe)
+    spec, method, seed, observe, padding = job
+    return run_scene(spec, method, _CONTEXT, seed=seed, observe_mode=observe, object_padding_m=padding)
 
 
 def _progress(done: int, total: int, run: dict, t0: float) -> None:
@@ -86,7 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     runs = [json.loads(line) for line in lines if line.strip()]
     done = {(r["scene"], r["method"], r["observe"]) for r in runs}
     wanted = {(s.key, m, args.observe) for s in specs for m in args.methods}
-    jobs = [(s, m, args.seed, args.observe) for s in specs for m in args.methods
+    if not 0.0 <= args.object_padding <= 0.05:
+        print(f"od-bench: error: --object-padding must be within 0..0.05 m, got {args.object_padding}", file=sys.stderr)
+        return 2
+    jobs = [(s, m, args.seed, args.observe, args.object_padding) for s in specs for m in args.methods
             if (s.key, m, args.observe) not in done]
     print(f"od-bench: {len(wanted)} runs, {len(wanted) - len(jobs)} already in {log_path}", file=sys.stderr)
     t0 = time.monotonic()

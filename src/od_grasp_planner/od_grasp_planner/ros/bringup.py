@@ -245,8 +245,7 @@ def config_from_args(args: argparse.Namespace) -> SystemConfig:
     planner and executor use /od/objects (unless --set says otherwise)."""
     overrides: dict[str, dict[str, object]] = {}
     if args.perception:
-        perceived = {"object_source": "perception", "object_padding_m": 0.005}
-        overrides = {n: dict(perceived) for n in ("planner_node", "executor_node")}
+        overrides = {n: {"object_source": "perception"} for n in ("planner_node", "executor_node")}
         # Perceived poses need clouds: a steady stream, so that a dropped best-effort cloud only
         # delays the next observation; the executor waits longer for a fresh one.
         overrides["sim_node"] = {"cloud_rate_hz": 2.0}

@@ -38,8 +38,8 @@ PARAMS = (
     ParamSpec("lift_m", 0.10, "straight lift after closing the gripper, m", (0.02, 0.3)),
     ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
     ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
-    ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for perceived poses; "
-              "od-bringup --perception sets 0.005)", (0.0, 0.05)),
+    ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for poses known "
+              "to a few mm)", (0.0, 0.05)),
     ParamSpec("seed", 0, "OMPL seed", (0, 2**31 - 1)),
     ParamSpec("planning", "service", "plan through planner_node's /od/plan_clear_table (service; in process when "
               "the service is absent) or always in process (in_process)", choices=("service", "in_process")),

@@ -40,8 +40,8 @@ PARAMS = (
     ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
     ParamSpec("max_trials", 0, "motion-planning trials per call (0 = every candidate)", (0, 100000)),
     ParamSpec("seed", 0, "OMPL seed (trial k uses seed + k)", (0, 2**31 - 1)),
-    ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for perceived poses; "
-              "od-bringup --perception sets 0.005)", (0.0, 0.05)),
+    ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for poses known "
+              "to a few mm)", (0.0, 0.05)),
     ParamSpec("publish_markers", True, "publish /od/markers after each plan"),
     ParamSpec("max_marker_candidates", 300, "candidate arrows drawn at most", (0, 10000)),
 )
