@@ -54,6 +54,19 @@ def test_a_stacked_cube_and_a_leaning_can_are_supported_by_what_they_touch(catal
     assert not support_matrix(floating, catalogue).any()
 
 
+def test_in_a_tower_each_object_rests_on_the_one_below_only(catalogue, database):
+    # The authors' published 4-object scene 29: the upright box, a can on it, a cube on the can.
+    box = _obj("dingshuji", np.array([0.63, 0.09, TABLE_TOP_Z + 0.07]),
+               rotation_about_axis(np.array([1.0, 0.0, 0.0]), np.pi / 2))  # the 0.14 m edge vertical
+    can = _obj("wangwang", np.array([0.63, 0.09, TABLE_TOP_Z + 0.14 + 0.045]))
+    cube = _obj("mofang", np.array([0.63, 0.09, TABLE_TOP_Z + 0.14 + 0.09 + 0.03]))
+    scene = Scene([box, can, cube])
+    s = support_matrix(scene, catalogue)
+    assert s.tolist() == [[0, 1, 0], [0, 0, 1], [0, 0, 0]]  # box holds the can, the can holds the cube
+    context = PlannerContext(catalogue, database, CollisionModel(catalogue), PlannerParams())
+    assert plan_table(scene, "od", HOME_JOINTS, context).order == ["mofang", "wangwang", "dingshuji"]
+
+
 def test_od_takes_a_leaning_can_before_its_support(catalogue, database):
     # binggan standing; weiquan (radius 0.023, height 0.135) leaning on it from the side, 30 degrees
     # from vertical, its lower end on the table.

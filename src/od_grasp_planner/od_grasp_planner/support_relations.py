@@ -9,8 +9,9 @@ on another fell in about half of the fallen-object cases). This module makes the
   its lowest point is more than ``raised_m`` above the table top (stacked), or it is tilted: no
   stable resting orientation within ``tilt_rad`` (a cylinder's axis neither vertical nor
   horizontal; no box edge vertical);
-- j *is supported by* i when j needs support and the distance between their primitives is at most
-  ``contact_m``.
+- j *is supported by* i when j needs support, the distance between their primitives is at most
+  ``contact_m``, and, if j is raised, i's centre is lower than j's (what lies on a stacked object
+  does not hold it up; a leaning object standing on the table may lean on anything it touches).
 
 ``support_matrix`` returns S (n, n) with S[i][j] = 1 when j is supported by i, so that grasping i
 first would take j's support away. The pipeline orders on max(M, S) (OD only; the baseline GR has
@@ -91,8 +92,9 @@ def support_matrix(scene: Scene, catalogue: Catalogue, params: SupportParams | N
         return s
     objects = [_collision_object(m, t) for m, t in zip(models, poses, strict=True)]
     for j in needy:
+        raised = lowest_point_z(models[j], poses[j]) - params.table_top_z_m > params.raised_m
         for i in range(n):
-            if i == j:
+            if i == j or (raised and poses[i][2, 3] >= poses[j][2, 3]):
                 continue
             result = fcl.DistanceResult()
             distance = fcl.distance(objects[i], objects[j], fcl.DistanceRequest(), result)
