@@ -73,7 +73,7 @@ def _box_object(half_extents: np.ndarray) -> fcl.CollisionObject:
     return fcl.CollisionObject(fcl.Box(*h.tolist()), fcl.Transform())
 
 
-def _model_geometry(model: ObjectModel, padding_m: float = 0.0) -> fcl.CollisionGeometry:
+def model_geometry(model: ObjectModel, padding_m: float = 0.0) -> fcl.CollisionGeometry:
     """The object's primitive, grown by ``padding_m`` on every side."""
     if model.shape == "cylinder":
         return fcl.Cylinder(model.radius + padding_m, model.height + 2.0 * padding_m)
@@ -133,7 +133,7 @@ class CollisionModel:
         for obj in scene.objects:
             t = obj.world_from_object
             env[obj.name] = fcl.CollisionObject(
-                _model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
+                model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
             )
         for k, (centre, half) in enumerate(scene.unknown):
             env[f"unknown_{k}"] = fcl.CollisionObject(
@@ -170,7 +170,7 @@ class CollisionModel:
         model = self._catalogue.get(object_name)
         world_from_object = self._scene.get(object_name).world_from_object
         link6_from_object = np.linalg.inv(link_transforms(q)[6]) @ world_from_object
-        obj = fcl.CollisionObject(_model_geometry(model), fcl.Transform())
+        obj = fcl.CollisionObject(model_geometry(model), fcl.Transform())
         self._attached = _Body(ATTACHED_PREFIX + object_name, 6, link6_from_object, obj)
         self._rebuild_managers()
 

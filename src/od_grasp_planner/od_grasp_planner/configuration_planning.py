@@ -108,15 +108,14 @@ def _opening(candidate: GraspCandidate, params: ConfigurationParams) -> float:
 
 
 def _try_candidate(
-    candidate: GraspCandidate, start_q: np.ndarray, model: CollisionModel, params: ConfigurationParams, seed: int
+    candidate: GraspCandidate, solutions: np.ndarray, start_q: np.ndarray, model: CollisionModel,
+    params: ConfigurationParams, seed: int,
 ) -> tuple[np.ndarray | None, CartesianPath | None, MotionPlan | None, str]:
-    """One trial: (q_pregrasp, approach, path, "") on success, else (None, None, None, reason)."""
+    """One trial from the pre-grasp's IK ``solutions`` (k >= 1, 6): (q_pregrasp, approach, path, "")
+    on success, else (None, None, None, reason)."""
     t0 = time.perf_counter()
     is_valid_fn = model.validity_fn(_opening(candidate, params))
     pregrasp = candidate.world_from_pregrasp
-    solutions = inverse_kinematics(pregrasp, q_ref=start_q)
-    if len(solutions) == 0:
-        return None, None, None, OUT_OF_REACH
     reasons = []
     for q_pre in solutions:
         if not is_valid_fn(q_pre):
@@ -200,14 +199,16 @@ def plan_configuration(
         count = per_object.get(candidate.object_name, 0)
         if params.max_trials_per_object and count >= params.max_trials_per_object:
             continue
-        if len(inverse_kinematics(candidate.world_from_pregrasp, q_ref=start)) == 0:
+        solutions = inverse_kinematics(candidate.world_from_pregrasp, q_ref=start)
+        if len(solutions) == 0:
             # Closed-form IK settles reachability in ~0.1 ms: not a motion-planning trial.
             result.unreachable += 1
             result.attempts.append((candidate.object_name, candidate.grasp_id, OUT_OF_REACH))
             continue
         per_object[candidate.object_name] = count + 1
         result.trials += 1
-        q_pre, approach, motion, reason = _try_candidate(candidate, start, collision_model, params, params.seed + index)
+        q_pre, approach, motion, reason = _try_candidate(candidate, solutions, start, collision_model, params,
+                                                         params.seed + index)
         result.attempts.append((candidate.object_name, candidate.grasp_id, reason or "feasible"))
         if q_pre is None:
             continue

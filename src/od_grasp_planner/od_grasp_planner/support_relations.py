@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from od_grasp_planner.collision_model import model_geometry
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.scene_files import TABLE_TOP_Z, Scene
 
@@ -69,11 +70,8 @@ def needs_support(model: ObjectModel, world_from_object: np.ndarray, params: Sup
 
 
 def _collision_object(model: ObjectModel, world_from_object: np.ndarray) -> fcl.CollisionObject:
-    if model.shape == "cylinder":
-        geometry = fcl.Cylinder(model.radius, model.height)
-    else:
-        geometry = fcl.Box(*(2.0 * np.asarray(model.half_extents)).tolist())
-    return fcl.CollisionObject(geometry, fcl.Transform(world_from_object[:3, :3], world_from_object[:3, 3]))
+    t = fcl.Transform(world_from_object[:3, :3], world_from_object[:3, 3])
+    return fcl.CollisionObject(model_geometry(model), t)
 
 
 def support_matrix(scene: Scene, catalogue: Catalogue, params: SupportParams | None = None) -> np.ndarray:
