@@ -261,16 +261,21 @@ class _Run:
     def back_out(self) -> StepResult:
         """Move the tip straight back along its approach axis (tip -x) by twice the approach
         distance, ignoring only what the hand touches now: the hand came in along this line."""
-        model = self.context.collision_model
         q = self.backend.joint_positions()
-        touching = tuple({b for _, b in model.check(q).pairs})
-        start = forward_kinematics(q)
-        end = start.copy()
-        end[:3, 3] -= 2.0 * APPROACH_DISTANCE_M * start[:3, 0]
-        back = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
+        back = self.unblocked_line(q, -2.0 * APPROACH_DISTANCE_M * forward_kinematics(q)[:3, 0])
         if back.fraction < 0.25:
             return StepResult(False, f"back-out blocked after {back.fraction:.0%}: {back.reason}")
         return self.move(back.path, "back out")
+
+    def unblocked_line(self, q: np.ndarray, offset_m: np.ndarray, ignore: tuple[str, ...] = ()):
+        """The straight tip line from q by ``offset_m`` (world, metres), same orientation, checked
+        against everything except ``ignore`` and what the hand touches at q (leaving them)."""
+        model = self.context.collision_model
+        touching = tuple({b for _, b in model.check(q).pairs} | set(ignore))
+        start = forward_kinematics(q)
+        end = start.copy()
+        end[:3, 3] += offset_m
+        return plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
 
     def raise_hand(self, opening_m: float) -> StepResult:
         """Before carrying: move the tip straight up to carry_height_m (as far as reachable), so the
@@ -296,11 +301,7 @@ class _Run:
         retreat = plan_retreat(q, model, name or None, lift_m=self.params.lift_m,
                                params=self.context.params.configuration)
         if not retreat.success:
-            touching = tuple({b for _, b in model.check(q).pairs} | ({name} if name else set()))
-            start = forward_kinematics(q)
-            end = start.copy()
-            end[2, 3] += self.params.lift_m
-            unblocked = plan_cartesian_line(q, start, end, model.validity_fn(MAX_OPENING_M, touching))
+            unblocked = self.unblocked_line(q, np.array([0.0, 0.0, self.params.lift_m]), (name,) if name else ())
             retreat = unblocked if unblocked.fraction > retreat.fraction else retreat
         if retreat.fraction < 0.5:
             return StepResult(False, f"lift blocked after {retreat.fraction:.0%}: {retreat.reason}")

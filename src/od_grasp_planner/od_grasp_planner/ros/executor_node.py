@@ -9,7 +9,6 @@ ends the goal with a message naming it, and the node keeps serving.
 
 from __future__ import annotations
 
-import inspect
 import threading
 import traceback
 from dataclasses import replace
@@ -44,8 +43,6 @@ PARAMS = (
     ParamSpec("planning", "service", "plan through planner_node's /od/plan_clear_table (service; in process when "
               "the service is absent) or always in process (in_process)", choices=("service", "in_process")),
 )
-# The loop accepts a plan_table-compatible callable when the core offers the hook.
-PLANNER_HOOK = "planner" if "planner" in inspect.signature(clear_table).parameters else None
 
 
 class _PickCounter:
@@ -81,8 +78,6 @@ class ExecutorNode(Node):
         group = ReentrantCallbackGroup()
         self.backend = RosRobotBackend(self, OBJECT_TOPICS[self.params.object_source], group)
         self.service_planner = ServicePlanner(self, group)
-        if PLANNER_HOOK is None:
-            self.get_logger().warning("clear_table() takes no planner callable: planning in process")
         self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
                                     goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -133,8 +128,8 @@ class ExecutorNode(Node):
                                              seed=p.seed)
         loop = replace(ClearTableParams(), lift_m=p.lift_m, speed_fraction=p.speed_fraction)
         hook = {}
-        if PLANNER_HOOK and p.planning == "service" and self.service_planner.available(min(2.0, p.server_wait_s)):
-            hook = {PLANNER_HOOK: self.service_planner}
+        if p.planning == "service" and self.service_planner.available(min(2.0, p.server_wait_s)):
+            hook = {"planner": self.service_planner}
         how = "through /od/plan_clear_table" if hook else "in process"
         feedback("observe", "", 0, 0, f"planning {how}")
         try:
