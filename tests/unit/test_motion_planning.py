@@ -97,6 +97,24 @@ def test_failures_are_results_with_reasons(model):
     assert not plan.success and "RRTConnect" in plan.reason
 
 
+def test_a_thin_obstacle_between_coarse_checks_is_caught_by_the_fine_final_check():
+    # A 0.6 degree band of joint 1 (for |joint 2| < 0.3 rad): the 1.5 degree search spacing
+    # steps over it on the straight segment from 0 to 1 rad, the 0.5 degree final check does not.
+    lo, hi = np.radians(1.7), np.radians(2.3)
+
+    def band(q):
+        return not (lo <= q[0] <= hi and abs(q[1]) < 0.3)
+
+    start, goal = np.zeros(6), np.array([1.0, 0, 0, 0, 0, 0])
+    coarse_only = plan_joint_path(start, goal, band, final_resolution_rad=np.radians(1.5))
+    assert coarse_only.success and "direct" in coarse_only.reason
+    assert not path_is_valid(coarse_only.path, band, np.radians(0.05))  # the coarse answer is wrong
+    plan = plan_joint_path(start, goal, band, time_limit_s=2.0, seed=3)
+    assert plan.success, plan.reason
+    assert "direct" not in plan.reason
+    assert path_is_valid(plan.path, band, np.radians(0.5))
+
+
 def test_cartesian_line_stays_on_the_branch_and_stops_at_an_obstacle():
     start = np.eye(4)
     start[:3, 3] = [0.5, 0.0, 0.3]  # approach +x, fingertips 3.5 cm ahead of the tip

@@ -4,7 +4,12 @@
   RRTConnect within the joint limits (extensions up to ``range_rad``), OMPL's motion validator checking states every
   ``resolution_rad`` radians of Euclidean joint distance, then deterministic step-bounded
   simplification (rope shortcut, vertex reduction, close-vertex collapse) and a final re-check of
-  the whole interpolated path. The OMPL RNG is seeded with ``seed + 1`` (OMPL refuses seed 0).
+  the whole interpolated path every ``final_resolution_rad`` (finer: at ``resolution_rad`` = 1.5
+  degrees the tip of the outstretched arm moves up to about 2 cm between checked states, enough to
+  sweep a fingertip through a can's rim; searching at the fine spacing costs about 1.5x the
+  planning time, checking only the answer costs a few ms). A path that fails the fine check is
+  planned again once with the fine spacing. The OMPL RNG is seeded with ``seed + 1`` (OMPL refuses
+  seed 0).
 - plan_cartesian_line: tip poses every ``step_m`` metres on the line (slerp for the rotation), IK
   solution closest to the previous configuration, rejected when any joint jumps more than
   ``max_joint_jump_rad``; every joint segment is collision-checked at ``resolution_rad``;
@@ -27,6 +32,9 @@ from od_grasp_planner.robot_description import JOINT_LOWER, JOINT_MAX_VELOCITY, 
 from od_grasp_planner.transforms import matrix_to_quaternion, quaternion_to_matrix
 
 DEFAULT_RESOLUTION_RAD = math.radians(1.5)
+# Spacing of the final check of a joint path (direct segment or simplified RRTConnect path), rad:
+# at most about 7 mm between checked tip positions at full extension.
+DEFAULT_FINAL_RESOLUTION_RAD = math.radians(0.5)
 # RRTConnect extension length (joint-space Euclidean, rad). OMPL's default (0.2 x the space's
 # extent, 3.5 rad here) wastes most collision checks on long extensions that end in collision;
 # 1 rad cut the checks per solved problem by 2.5x on the published scenes.
@@ -187,6 +195,7 @@ def plan_joint_path(
     resolution_rad: float = DEFAULT_RESOLUTION_RAD,
     try_direct: bool = True,
     range_rad: float = DEFAULT_RANGE_RAD,
+    final_resolution_rad: float = DEFAULT_FINAL_RESOLUTION_RAD,
 ) -> MotionPlan:
     """Collision-free joint path from ``q_start`` to ``q_goal`` (both (6,) radians).
 
@@ -194,9 +203,11 @@ def plan_joint_path(
         is_valid_fn: q (6,) -> True when collision free.
         time_limit_s: RRTConnect time budget, seconds.
         seed: OMPL RNG seed (same seed, same inputs -> same path).
-        resolution_rad: collision-check spacing along motions, radians.
+        resolution_rad: collision-check spacing along motions while searching, radians.
         try_direct: first check the straight joint-space segment.
         range_rad: RRTConnect's longest extension, radians.
+        final_resolution_rad: spacing of the check of the returned path, radians (the finer of
+            the two is used).
     Returns:
         MotionPlan; on failure ``success`` is False, ``path`` is (0, 6) and ``reason`` says why.
     """
@@ -213,16 +224,24 @@ def plan_joint_path(
         return fail("start configuration is in collision")
     if not is_valid_fn(goal):
         return fail("goal configuration is in collision")
+    fine = min(resolution_rad, final_resolution_rad)
     direct = np.stack([start, goal])
-    if try_direct and path_is_valid(direct, is_valid_fn, resolution_rad):
+    if (try_direct and path_is_valid(direct, is_valid_fn, resolution_rad)
+            and path_is_valid(direct, is_valid_fn, fine)):
         return MotionPlan(True, direct, "direct joint-space segment", time.perf_counter() - t0)
-    path, reason = _ompl_path(start, goal, is_valid_fn, time_limit_s, seed, resolution_rad, range_rad)
-    if path is None:
-        return fail(reason)
-    path[0], path[-1] = start, goal
-    if not path_is_valid(path, is_valid_fn, resolution_rad):
-        return fail("RRTConnect path failed the final dense collision re-check")
-    return MotionPlan(True, path, "RRTConnect", time.perf_counter() - t0)
+    note = ""
+    for search_resolution in dict.fromkeys((resolution_rad, fine)):
+        remaining = time_limit_s - (time.perf_counter() - t0)
+        if remaining <= 0:
+            return fail(f"planning time limit of {time_limit_s:.2f} s reached{note}")
+        path, reason = _ompl_path(start, goal, is_valid_fn, remaining, seed, search_resolution, range_rad)
+        if path is None:
+            return fail(reason + note)
+        path[0], path[-1] = start, goal
+        if path_is_valid(path, is_valid_fn, fine):
+            return MotionPlan(True, path, "RRTConnect" + note, time.perf_counter() - t0)
+        note = f" (replanned: the first path failed the {math.degrees(fine):.1f} deg re-check)"
+    return fail("RRTConnect path failed the final dense collision re-check")
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
