@@ -40,6 +40,18 @@ def test_cylinder_points_lie_on_its_surface(world):
     assert np.median(np.abs(radial[on_side & ~on_top] - 0.035)) < 0.001
 
 
+def test_back_projection_has_no_half_pixel_offset(world):
+    # A circle fitted to the can's side must be centred on its axis. With the pixel-centre
+    # convention (cx, cy) = ((W - 1) / 2, (H - 1) / 2) it sat 1.7 mm off at 320 x 240 (half a pixel
+    # in both directions, since TinyRenderer samples pixel corners); with (W / 2, H / 2 - 1), 0.2 mm.
+    frame = DepthCamera(SMALL).capture(world.client)
+    pts = _local(world, "binggan", frame.points_world[frame.point_body_ids == world.object_body("binggan")])
+    side = pts[(np.abs(np.hypot(pts[:, 0], pts[:, 1]) - 0.035) < 0.003) & (pts[:, 2] < 0.08)]
+    a = np.column_stack([2 * side[:, :2], np.ones(len(side))])
+    centre = np.linalg.lstsq(a, (side[:, :2] ** 2).sum(axis=1), rcond=None)[0][:2]
+    assert len(side) > 100 and np.linalg.norm(centre) < 0.0005
+
+
 def test_box_and_table_points_lie_on_their_surfaces(world):
     frame = DepthCamera(SMALL).capture(world.client)
     box = _local(world, "dingshuji", frame.points_world[frame.point_body_ids == world.object_body("dingshuji")])

@@ -2,8 +2,12 @@
 
 Pinhole model in the optical frame ``camera_optical`` (x right, y down, z forward along the view):
 a pixel (u, v) (column, row; pixel centres at integer indices) with metric depth z back-projects to
-x = (u - cx) z / fx, y = (v - cy) z / fy, with fx = fy = (H / 2) / tan(fov_v / 2), cx = (W - 1) / 2,
-cy = (H - 1) / 2. pybullet's depth buffer d in [0, 1] becomes metric depth
+x = (u - cx) z / fx, y = (v - cy) z / fy, with fx = fy = (H / 2) / tan(fov_v / 2), cx = W / 2,
+cy = H / 2 - 1: TinyRenderer samples each pixel at its integer screen corner, not its centre, and
+stores rows bottom-up, so the optical axis meets the image at (W / 2, H / 2 - 1) rather than at
+((W - 1) / 2, (H - 1) / 2) (measured: with the centre convention perceived objects sat 0.7 mm off
+in both image directions, half a pixel at 0.75 m; with this one 0.0 mm across and 0.2 mm along
+the image rows). pybullet's depth buffer d in [0, 1] becomes metric depth
 z = far near / (far - (far - near) d) (near, far in metres). Pixels beyond ``max_range_m``, nearer
 than ``min_range_m`` or showing background are invalid (0 in the depth image, no point). Optional
 noise: z += N(0, sigma(z)) with sigma = noise_std_m + noise_quadratic * (z - 0.4)^2 (metres; the
@@ -113,7 +117,7 @@ class DepthCamera:
         self.rng = np.random.default_rng(params.seed)
         self.world_from_camera = look_at(params.eye, params.target, params.up)
         f = (params.height / 2) / np.tan(np.deg2rad(params.fov_vertical_deg) / 2)
-        self.intrinsics = Intrinsics(params.width, params.height, f, f, (params.width - 1) / 2, (params.height - 1) / 2)
+        self.intrinsics = Intrinsics(params.width, params.height, f, f, params.width / 2, params.height / 2 - 1)
         self._view = p.computeViewMatrix(params.eye, params.target, params.up)
         # The GL near plane sits a little before min_range so that range clipping is ours, not the renderer's.
         self._near, self._far = 0.5 * params.min_range_m, params.max_range_m * 1.01
