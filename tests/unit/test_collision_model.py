@@ -114,3 +114,30 @@ def test_attached_object_moves_with_the_hand(model, catalogue):
     assert not model.is_valid(q_lift, 0.07)  # ...and hits the box when raised into it
     model.detach()
     assert model.is_valid(q_lift, 0.07, ignore=("binggan",))
+
+
+def test_transits_keep_a_clearance_except_from_objects_already_that_close_at_their_ends(catalogue):
+    m = CollisionModel(catalogue)
+    angle, radius = 0.6, 0.2717  # the home tip's distance from the base axis, metres
+    m.set_scene(Scene([SceneObject("mofang", np.array([radius * np.cos(angle), radius * np.sin(angle), 0.158,
+                                                       0, 0, 0, 1]))]))
+    near = HOME_JOINTS.copy()
+    while True:  # turn joint 1 towards the cube until the next 1 mrad step would touch it
+        step = near.copy()
+        step[0] += 0.001
+        if not m.is_valid(step):
+            break
+        near = step
+    assert m.is_valid(near) and m.objects_near(near, MAX_OPENING_M, 0.005) == ("mofang",)
+    assert m.objects_near(HOME_JOINTS, MAX_OPENING_M, 0.005) == ()
+    away = HOME_JOINTS.copy()
+    away[0] = -0.5
+    passing, exempt = m.transit_validity_fn(HOME_JOINTS, away)
+    assert exempt == () and not passing(near) and passing(HOME_JOINTS)  # 5 mm kept when passing by
+    arriving, exempt = m.transit_validity_fn(away, near)
+    assert exempt == ("mofang",) and arriving(near) and not arriving(step)  # contact is still refused
+    m.transit_clearance_m = 0.0
+    assert m.transit_validity_fn(HOME_JOINTS, away)[0](near)
+    m.transit_clearance_m = 0.2
+    with pytest.raises(ValueError, match="transit_clearance_m"):
+        m.set_scene(Scene())

@@ -3,6 +3,7 @@ planner_node:
   ros__parameters:
     object_source: ground_truth   # ground_truth (/od/sim/ground_truth) or perception (/od/objects)
     object_padding_m: 0.0         # collision padding around scene objects, m (a margin for poses known to a few mm)
+    transit_clearance_m: 0.005    # margin kept from scene objects on joint-space transits, m
     max_joint_state_age_s: 2.0    # refuse to plan on an older /joint_states, s (0 = no limit)
     max_objects_age_s: 0.0        # refuse to plan on an older objects message, s (0 = no limit)
     order_time_limit_s: 0.1       # branch-and-bound budget, s

@@ -10,6 +10,9 @@ Bodies (metres, world = robot base frame):
   authors' 0.50 x 0.50 m, larger than the physical 0.40 x 0.40 m top);
 - scene objects as fcl.Cylinder / fcl.Box from the catalogue at their poses; unknown obstacles as boxes.
 
+Joint-space transits (transit_validity_fn) also keep a clearance (5 mm) from the scene objects the
+robot is not already that close to at the transit's ends (grown primitives in a second manager).
+
 Checked pairs: every robot body against every environment body not ignored, and self-collision only
 where it can happen within the joint limits (SELF_COLLISION_GROUPS): forearm, wrist, gripper and the
 attached object against base_link and link 1; gripper and attached object against links 2 and 3.
@@ -45,6 +48,8 @@ STATIC_NAMES = (TABLE_NAME, FLOOR_NAME)
 GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
 ATTACHED = "attached"  # group name standing for the carried object, if any
 ATTACHED_PREFIX = "attached:"
+# Margin kept from scene objects on joint-space transits (transit_validity_fn), metres.
+DEFAULT_TRANSIT_CLEARANCE_M = 0.005
 # Self-collision groups (a x b products of bodies that can meet within the joint limits).
 SELF_COLLISION_GROUPS = (
     (("link_4", "link_5", "link_6", *GRIPPER_BODY_NAMES, ATTACHED), ("base_link", "link_1")),
@@ -100,12 +105,17 @@ class CollisionModel:
     Usage: ``model = CollisionModel(catalogue); model.set_scene(scene); model.is_valid(q, opening_m)``.
     """
 
-    def __init__(self, catalogue: Catalogue, tool_offset_m: float = TOOL_OFFSET_M, object_padding_m: float = 0.0):
+    def __init__(
+        self, catalogue: Catalogue, tool_offset_m: float = TOOL_OFFSET_M, object_padding_m: float = 0.0,
+        transit_clearance_m: float = DEFAULT_TRANSIT_CLEARANCE_M,
+    ):
         """``object_padding_m``: scene objects (and unknown boxes) are grown by this much on every
         side from the next set_scene on; a margin for poses known only to a few millimetres
-        (perceived). 0 with ground truth, as the authors' planner (no padding)."""
+        (perceived). 0 with ground truth, as the authors' planner (no padding).
+        ``transit_clearance_m``: the extra margin that transit_validity_fn keeps (see there)."""
         self._catalogue = catalogue
         self.object_padding_m = float(object_padding_m)
+        self.transit_clearance_m = float(transit_clearance_m)
         self._flange_from_tip = flange_from_tip(tool_offset_m)
         self._bodies: list[_Body] = []
         for index, name in enumerate(LINK_NAMES):
@@ -120,27 +130,33 @@ class CollisionModel:
         table = fcl.CollisionObject(fcl.Box(*TABLE_SIZE_M), fcl.Transform(np.eye(3), np.asarray(TABLE_CENTRE_M)))
         floor = fcl.CollisionObject(fcl.Box(*FLOOR_SIZE_M), fcl.Transform(np.eye(3), np.asarray(FLOOR_CENTRE_M)))
         self._env: dict[str, fcl.CollisionObject] = {TABLE_NAME: table, FLOOR_NAME: floor}
+        self._clear_env: dict[str, fcl.CollisionObject] = {}  # scene objects grown by the transit clearance
         self._scene = Scene()
         self._rebuild_managers()
 
     # ----------------------------------------------------------------- scene and attachment
     def set_scene(self, scene: Scene) -> None:
         """Replace the environment objects (table and floor stay). Unknown catalogue names raise KeyError."""
-        if not (np.isfinite(self.object_padding_m) and 0.0 <= self.object_padding_m <= 0.05):
-            raise ValueError(f"object_padding_m must be within 0..0.05 m, got {self.object_padding_m}")
-        pad = self.object_padding_m
+        margins = (("object_padding_m", self.object_padding_m), ("transit_clearance_m", self.transit_clearance_m))
+        for what, value in margins:
+            if not (np.isfinite(value) and 0.0 <= value <= 0.05):
+                raise ValueError(f"{what} must be within 0..0.05 m, got {value}")
         env = {name: self._env[name] for name in STATIC_NAMES}
-        for obj in scene.objects:
-            t = obj.world_from_object
-            env[obj.name] = fcl.CollisionObject(
-                model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
-            )
-        for k, (centre, half) in enumerate(scene.unknown):
-            env[f"unknown_{k}"] = fcl.CollisionObject(
-                fcl.Box(*(2.0 * (np.asarray(half, dtype=float) + pad)).tolist()),
-                fcl.Transform(np.eye(3), np.asarray(centre)),
-            )
+        clear_env = {}
+        grown = self.object_padding_m + self.transit_clearance_m
+        for target, pad in ((env, self.object_padding_m), (clear_env, grown)):
+            for obj in scene.objects:
+                t = obj.world_from_object
+                target[obj.name] = fcl.CollisionObject(
+                    model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
+                )
+            for k, (centre, half) in enumerate(scene.unknown):
+                target[f"unknown_{k}"] = fcl.CollisionObject(
+                    fcl.Box(*(2.0 * (np.asarray(half, dtype=float) + pad)).tolist()),
+                    fcl.Transform(np.eye(3), np.asarray(centre)),
+                )
         self._env = env
+        self._clear_env = clear_env
         self._scene = scene
         self._attached = None
         self._rebuild_managers()
@@ -206,7 +222,7 @@ class CollisionModel:
             )
             for ga, gb in SELF_COLLISION_GROUPS
         ]
-        self._env_managers: dict[frozenset[str], fcl.DynamicAABBTreeCollisionManager] = {}
+        self._env_managers: dict[tuple[bool, frozenset[str]], fcl.DynamicAABBTreeCollisionManager] = {}
         self._link_index = np.array([b.link for b in bodies])
         self._link_from_body = np.stack([b.link_from_body for b in bodies])
         self._opening_m = MAX_OPENING_M  # the bodies' finger boxes were built fully open
@@ -216,14 +232,17 @@ class CollisionModel:
         base.obj.setRotation(base.link_from_body[:3, :3].copy())
         base.obj.setTranslation(base.link_from_body[:3, 3].copy())
 
-    def _env_manager(self, ignore: Iterable[str]) -> fcl.DynamicAABBTreeCollisionManager:
-        key = frozenset(ignore)
+    def _env_manager(self, ignore: Iterable[str], grown: bool = False) -> fcl.DynamicAABBTreeCollisionManager:
+        """Manager of the environment bodies not in ``ignore`` (nor carried); ``grown``: the scene
+        objects grown by the transit clearance instead (no table or floor)."""
+        names = frozenset(ignore)
         if self.attached_name is not None:
-            key = key | {self.attached_name}
-        manager = self._env_managers.get(key)
+            names = names | {self.attached_name}
+        manager = self._env_managers.get((grown, names))
         if manager is None:
-            manager = _manager([o for n, o in self._env.items() if n not in key])
-            self._env_managers[key] = manager
+            env = self._clear_env if grown else self._env
+            manager = _manager([o for n, o in env.items() if n not in names])
+            self._env_managers[(grown, names)] = manager
         return manager
 
     def _set_opening(self, opening_m: float) -> None:
@@ -249,12 +268,16 @@ class CollisionModel:
     def is_valid(self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
         """True when the robot at ``q`` (6,) radians with the given finger opening (metres) touches
         nothing: environment bodies except those named in ``ignore``, and the checked self pairs."""
+        return self._valid_against(q, opening_m, (self._env_manager(ignore),))
+
+    def _valid_against(self, q: np.ndarray, opening_m: float, managers) -> bool:
         self._place(q, opening_m)
         self._robot_manager.update()
-        data = fcl.CollisionData()
-        self._robot_manager.collide(self._env_manager(ignore), data, fcl.defaultCollisionCallback)
-        if data.result.is_collision:
-            return False
+        for manager in managers:
+            data = fcl.CollisionData()
+            self._robot_manager.collide(manager, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                return False
         for manager_a, manager_b in self._self_managers:
             manager_a.update()
             manager_b.update()
@@ -284,6 +307,40 @@ class CollisionModel:
             return self.is_valid(q, opening_m, ignore)
 
         return is_valid_fn
+
+    def objects_near(
+        self, q: np.ndarray, opening_m: float, distance_m: float, ignore: Iterable[str] = (),
+    ) -> tuple[str, ...]:
+        """Scene objects and unknown boxes (not the table or floor) within ``distance_m`` metres of
+        the robot at ``q``, sorted."""
+        static = set(STATIC_NAMES)
+        report = self.check(q, opening_m, tuple(ignore) + STATIC_NAMES, padding_m=max(distance_m, 1e-9))
+        return tuple(sorted({b for _a, b in report.pairs if b in self._env and b not in static}))
+
+    def transit_validity_fn(
+        self, q_start: np.ndarray, q_goal: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = (),
+    ) -> tuple[Callable[[np.ndarray], bool], tuple[str, ...]]:
+        """A ``q -> bool`` for a joint-space transit from q_start to q_goal that keeps
+        ``transit_clearance_m`` from every scene object, except the objects already that close to the
+        robot at q_start or q_goal (a pre-grasp straddles its target; a failed grasp ends at it),
+        which are checked for contact only, as are the table and floor. Returns (fn, those objects).
+
+        The margin covers what the exact check cannot see: shortcut paths graze obstacles at zero
+        distance, and perceived poses are a few millimetres off.
+        """
+        ignore = tuple(ignore)
+        c = self.transit_clearance_m
+        if c <= 0:
+            return self.validity_fn(opening_m, ignore), ()
+        exempt = tuple(sorted(set(self.objects_near(q_start, opening_m, c, ignore))
+                              | set(self.objects_near(q_goal, opening_m, c, ignore))))
+        kept = tuple(n for n in self._clear_env if n not in exempt and n not in ignore)
+        managers = (self._env_manager(ignore + kept), self._env_manager(ignore + exempt, grown=True))
+
+        def is_valid_fn(q: np.ndarray) -> bool:
+            return self._valid_against(q, opening_m, managers)
+
+        return is_valid_fn, exempt
 
     def check(
         self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = (), padding_m: float = 0.0

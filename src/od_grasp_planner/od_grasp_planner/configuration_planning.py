@@ -17,7 +17,9 @@ trial]; every other candidate tried is one motion-planning trial:
    stuck at the object. Collisions are not checked here: the executor's lift ignores what the
    hand touches, and moving straight up cannot push into the table or the objects below;
 4. a joint path from the start to that pre-grasp (straight segment first, else RRTConnect sharing
-   the trial's planning_time_limit_s).
+   the trial's planning_time_limit_s) [ours: keeping the collision model's transit clearance, 5 mm,
+   from the objects it does not already come that close to at the pre-grasp; when no such path is
+   found within the time, one that only avoids contact].
 The first candidate passing all four is the result. Units: metres, radians, seconds.
 """
 
@@ -137,12 +139,31 @@ def _try_candidate(
         if remaining <= 0:
             reasons.append("trial time limit reached")
             break
-        motion = plan_joint_path(start_q, q_pre, is_valid_fn, remaining, seed, params.resolution_rad)
+        motion = _transit(start_q, q_pre, model, _opening(candidate, params), (), remaining, seed, params)
         if motion.success:
             return q_pre, approach, motion, ""
         reasons.append(f"no path to the pre-grasp ({motion.reason})")
     summary = "; ".join(f"{n}x {r}" if n > 1 else r for r, n in _count(reasons))
     return None, None, None, f"{len(solutions)} IK solutions: {summary}"
+
+
+def _transit(
+    q_from: np.ndarray, q_to: np.ndarray, model: CollisionModel, opening_m: float, ignore: tuple[str, ...],
+    time_limit_s: float, seed: int, params: ConfigurationParams,
+) -> MotionPlan:
+    """Joint path keeping the model's transit clearance (CollisionModel.transit_validity_fn); when
+    none is found and time is left, a path that only avoids contact (the reason says so)."""
+    t0 = time.perf_counter()
+    fn, _exempt = model.transit_validity_fn(q_from, q_to, opening_m, ignore)
+    plan = plan_joint_path(q_from, q_to, fn, time_limit_s, seed, params.resolution_rad)
+    remaining = time_limit_s - (time.perf_counter() - t0)
+    if plan.success or model.transit_clearance_m <= 0 or remaining <= 0:
+        return plan
+    exact = plan_joint_path(q_from, q_to, model.validity_fn(opening_m, ignore), remaining, seed, params.resolution_rad)
+    if exact.success:
+        return MotionPlan(True, exact.path, f"{exact.reason}, touching-only check (no path keeps "
+                          f"{1000 * model.transit_clearance_m:.0f} mm: {plan.reason})", exact.planning_time_s)
+    return exact
 
 
 def _reachable_lift(q_grasp: np.ndarray, params: ConfigurationParams) -> CartesianPath:
@@ -278,10 +299,8 @@ def plan_to_joints(
     report = collision_model.check(q_from, opening_m, ignore)
     env = set(collision_model.environment_names) - set(STATIC_NAMES)
     touching = tuple(sorted({b for _a, b in report.pairs if b in env}))
-    plan = plan_joint_path(
-        q_from, q_goal, collision_model.validity_fn(opening_m, ignore + touching), params.planning_time_limit_s,
-        params.seed, params.resolution_rad,
-    )
+    plan = _transit(q_from, q_goal, collision_model, opening_m, ignore + touching, params.planning_time_limit_s,
+                    params.seed, params)
     if touching:
         return MotionPlan(plan.success, plan.path, f"{plan.reason} (start touches {', '.join(touching)}: ignored)",
                           plan.planning_time_s)

@@ -39,6 +39,8 @@ PARAMS = (
     ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
     ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for poses known "
               "to a few mm)", (0.0, 0.05)),
+    ParamSpec("transit_clearance_m", 0.005, "margin kept from scene objects on joint-space transits, m (not "
+              "from those already that close at the transit's ends)", (0.0, 0.05)),
     ParamSpec("seed", 0, "OMPL seed", (0, 2**31 - 1)),
     ParamSpec("planning", "service", "plan through planner_node's /od/plan_clear_table (service; in process when "
               "the service is absent) or always in process (in_process)", choices=("service", "in_process")),
@@ -73,6 +75,7 @@ class ExecutorNode(Node):
         self.params = NodeParameters(self, PARAMS)
         self.planner = PlannerContext.create()
         self.planner.collision_model.object_padding_m = self.params.object_padding_m
+        self.planner.collision_model.transit_clearance_m = self.params.transit_clearance_m
         self._guard = threading.Lock()
         self._active = False  # a goal was accepted and has not ended
         group = ReentrantCallbackGroup()

@@ -42,6 +42,8 @@ PARAMS = (
     ParamSpec("seed", 0, "OMPL seed (trial k uses seed + k)", (0, 2**31 - 1)),
     ParamSpec("object_padding_m", 0.0, "collision padding around scene objects, m (a margin for poses known "
               "to a few mm)", (0.0, 0.05)),
+    ParamSpec("transit_clearance_m", 0.005, "margin kept from scene objects on joint-space transits, m (not "
+              "from those already that close at the transit's ends)", (0.0, 0.05)),
     ParamSpec("publish_markers", True, "publish /od/markers after each plan"),
     ParamSpec("max_marker_candidates", 300, "candidate arrows drawn at most", (0, 10000)),
 )
@@ -60,6 +62,7 @@ class PlannerNode(Node):
         self.params = NodeParameters(self, PARAMS)
         self.planner = PlannerContext.create()
         self.planner.collision_model.object_padding_m = self.params.object_padding_m
+        self.planner.collision_model.transit_clearance_m = self.params.transit_clearance_m
         self._lock = threading.Lock()  # the context (collision model) serves one call at a time
         self._objects: tuple[ObjectPoseArray, float] | None = None
         self._joints: tuple[JointState, float] | None = None
