@@ -1,7 +1,7 @@
 """Online grasp candidates: database grasps moved into the world, filtered, scored.
 
-For a scene object at world position o (metres) with world_from_object T (for a cylinder turned
-about its axis to a canonical x, see canonical_world_from_object), each database grasp
+For a scene object at world position o (metres) with world_from_object T (the canonical
+representative of its symmetric poses, shape_symmetry.canonical_world_from_object), each database grasp
 gives ``world_from_grasp = T @ object_from_grasp`` with approach a (its x axis), grasp tip g and
 pre-grasp ``p = g - approach_distance_m * a``. A candidate is kept when (Zhao et al. 2021, their code):
 - ``angle(a, (o_x, o_y, 0)) < max_bearing_angle_rad`` (1.6): roughly away from the robot base;
@@ -32,6 +32,7 @@ from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, FINGER_WIDTH_M, FINGERTIP_AHEAD_M
 from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_TOP_Z, Scene
+from od_grasp_planner.shape_symmetry import canonical_world_from_object
 from od_grasp_planner.transforms import invert_transform
 
 
@@ -128,29 +129,6 @@ def candidate_mask(model: ObjectModel, world_from_object: np.ndarray, world_from
 
 
 CLOSING_REGION_MARGIN_M = 0.002
-
-
-def canonical_world_from_object(model: ObjectModel, world_from_object: np.ndarray) -> np.ndarray:
-    """A cylinder's pose turned about its own axis so that its x axis points up (lying or tilted:
-    the world z projected across the axis) or, standing, away from the robot base.
-
-    A cylinder looks the same at any turn about its axis, so which turn a pose (perceived or
-    simulated) carries is arbitrary; the database's azimuth grid is laid out from object x, and
-    without this the grasps whose fingers close horizontally across a lying can (the only ones
-    that keep the lower finger off the table) exist only for lucky turns. Boxes are returned as is.
-    """
-    if model.shape != "cylinder":
-        return world_from_object
-    r = world_from_object[:3, :3]
-    axis = r[:, 2]
-    up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
-    if np.linalg.norm(up) < 0.2:  # standing (within about 11 degrees): x away from the robot base
-        o = world_from_object[:3, 3]
-        up = np.array([o[0], o[1], 0.0]) - np.dot([o[0], o[1], 0.0], axis) * axis
-    x = up / np.linalg.norm(up)
-    out = world_from_object.copy()
-    out[:3, :3] = np.column_stack([x, np.cross(axis, x), axis])
-    return out
 
 
 def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, obstacles: list[tuple]) -> np.ndarray:

@@ -7,7 +7,7 @@ and R S are the same physical pose. Groups used here:
   perpendicular to z. The rotation error reduces to the angle between the axes, min(t, 180 - t) with
   t = arccos(a_est . a_true).
 - box with half extents e: the signed permutation matrices with determinant +1 that permute only
-  equal extents (a cube: 24 rotations; two equal edges: 8; all different: 4). The error is
+  equal extents (shape_symmetry.box_symmetry_rotations). The error is
   min over S of angle(R_true^T R_est S), angle(R) = arccos((trace R - 1) / 2).
 
 Canonical representative (so grasp generation sees no arbitrary choice): a cylinder's axis points
@@ -19,35 +19,17 @@ closest to world x. Angles in degrees where stated, rotations as 3x3 matrices.
 
 from __future__ import annotations
 
-import functools
-import itertools
-
 import numpy as np
 
 from od_grasp_planner.object_catalogue import ObjectModel
+from od_grasp_planner.shape_symmetry import box_symmetry_rotations
+
+__all__ = [
+    "box_symmetry_rotations", "canonical_rotation", "canonical_rotations", "canonical_transform",
+    "rotation_angle_deg", "rotation_error_modulo_symmetry",
+]
 
 _TIE_TOLERANCE = 1e-6
-
-
-def box_symmetry_rotations(half_extents: np.ndarray, tolerance_m: float = 1e-4) -> np.ndarray:
-    """(K, 3, 3) proper rotations mapping a box with ``half_extents`` (metres) onto itself."""
-    key = tuple(np.round(np.asarray(half_extents, dtype=float) / tolerance_m).astype(int))
-    return _box_symmetries(key, tolerance_m).copy()
-
-
-@functools.lru_cache(maxsize=64)
-def _box_symmetries(key: tuple[int, ...], tolerance_m: float) -> np.ndarray:
-    half = np.asarray(key, dtype=float) * tolerance_m
-    out = []
-    for perm in itertools.permutations(range(3)):
-        if np.any(np.abs(half[list(perm)] - half) > tolerance_m):
-            continue
-        for signs in itertools.product((-1.0, 1.0), repeat=3):
-            m = np.zeros((3, 3))
-            m[np.arange(3), perm] = signs
-            if round(float(np.linalg.det(m))) == 1:
-                out.append(m)
-    return np.array(out)
 
 
 def rotation_angle_deg(rotation: np.ndarray) -> np.ndarray:
