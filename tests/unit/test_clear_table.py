@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from od_grasp_planner.clear_table import ClearTableParams, clear_table, fallen_objects
+from od_grasp_planner.clear_table import ClearTableParams, clear_table, fallen_objects, with_hidden
 from od_grasp_planner.pipeline import PlannerContext
 from od_grasp_planner.scene_files import Scene, SceneObject
 
@@ -142,3 +142,37 @@ def test_same_seed_same_results(context):
     first, second = (run_scene(SceneSpec(3, 5), "od", context, seed=7) for _ in range(2))
     keys = ("initial_scene", "picked_names", "fallen_names", "aborted_names", "trials", "failed_grasps")
     assert {k: first[k] for k in keys} == {k: second[k] for k in keys}
+
+
+def test_with_hidden_keeps_what_the_arm_hides_at_its_last_pose():
+    before = _scene(leshi=(0.65, 0.0, 0.123), mofang=(0.60, 0.05, 0.05), binggan=(0.70, -0.05, 0.1025))
+    before.unknown.append((np.array([0.7, 0.1, 0.05]), np.array([0.02, 0.02, 0.03])))
+    now = _scene(mofang=(0.61, 0.05, 0.05))
+    merged = with_hidden(now, before, leave_out="leshi")
+    assert merged.names == ["mofang", "binggan"] and len(merged.unknown) == 1
+    np.testing.assert_allclose(merged.get("mofang").pose[:3], [0.61, 0.05, 0.05])  # seen now: now's pose
+
+
+@pytest.mark.slow
+def test_the_carry_avoids_an_object_the_raised_arm_hides_from_the_camera(context):
+    """Scene random-4-7: right after wangwang is lifted, the camera cannot see binggan behind the
+    arm (as the perception run found). Planned without it, the carry swept it off the table."""
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    world, _ = prepare_world(SceneSpec(4, 7), context.catalogue, seed=0)
+    stage = {"now": ""}
+
+    def occluded():
+        truth = world.object_poses()
+        return truth.without("binggan") if stage["now"] == "verify" and "binggan" in truth.names else truth
+
+    def feedback(name_of_stage, *rest):
+        stage["now"] = name_of_stage
+
+    try:
+        result = clear_table(occluded, BulletBackend(world), context, "od", feedback=feedback,
+                             judge=world.object_poses)
+    finally:
+        world.close()
+    assert result.success and not result.fallen, (result.message, result.fallen)

@@ -40,6 +40,20 @@ FALLEN_DROP_Z = 0.01
 FALLEN_MOVE_XY = 0.10
 
 
+def with_hidden(now: Scene, before: Scene, leave_out: str = "") -> Scene:
+    """``now`` plus the objects of ``before`` it does not show (except ``leave_out``), at their
+    ``before`` poses, and ``before``'s unknown boxes.
+
+    For the motions planned on an observation taken with the arm in view (the carry after the
+    lift, the way home after a failed grasp): an object the arm hides from the camera is still
+    there, and a path planned without it sweeps it off the table. Kept where it was last seen is
+    the conservative guess; one that really fell is only a phantom obstacle for one motion.
+    """
+    seen = set(now.names)
+    hidden = [o for o in before.objects if o.name not in seen and o.name != leave_out]
+    return Scene([*now.objects, *hidden], [*now.unknown, *before.unknown])
+
+
 @dataclass(frozen=True)
 class StepResult:
     """Outcome of one robot command."""
@@ -219,12 +233,13 @@ class _Run:
         # Seen in the hand, the object is attached where it is now; not seen (a perceived scene
         # may miss an object lifted off the table), where it was grasped, relative to the hand
         # as it closed.
+        # Objects the raised arm hides from the camera are kept where they were (with_hidden).
         model = self.context.collision_model
         if name in after.names:
-            model.set_scene(after)
+            model.set_scene(with_hidden(after, scene, name))
             model.attach(name, self.backend.joint_positions())
         else:
-            model.set_scene(Scene([*after.objects, scene.get(name)], list(after.unknown)))
+            model.set_scene(with_hidden(Scene([*after.objects, scene.get(name)], list(after.unknown)), scene))
             model.attach(name, q_closed)
         # The fingers are modelled at their measured closed width, not wide open.
         step = self.raise_hand(closed.width_m)
@@ -240,12 +255,13 @@ class _Run:
             return False, "the object slipped out of the hand while carrying"
         return True, ""
 
-    def go_home(self, name: str) -> str:
-        """Open the hand and return home from wherever the arm is; '' or the fault."""
+    def go_home(self, name: str, planned: Scene | None = None) -> str:
+        """Open the hand and return home from wherever the arm is; '' or the fault. Objects of the
+        ``planned`` scene that the arm now hides from the camera are kept (with_hidden)."""
         self.say("home", name)
         self.backend.open_gripper(MAX_OPENING_M)
         scene = self.observe()
-        self.context.collision_model.set_scene(scene)
+        self.context.collision_model.set_scene(with_hidden(scene, planned) if planned is not None else scene)
         step = self.go_to(HOME_JOINTS, "home")
         if step.success:
             return ""
@@ -345,7 +361,7 @@ class _Run:
                 self.say("verify", name, f"grasp failed: {why}")
             # After a delivery the next path starts at the drop pose (clear of the table and the
             # camera); after a failure the hand may be at the table, so it returns home first.
-            fault = "" if delivered else self.go_home(name)
+            fault = "" if delivered else self.go_home(name, scene)
             after = self.observe()
             judged_after = self.judge() if self.judge is not None else after
             new_fallen = fallen_objects(judged, judged_after, exclude=name)
