@@ -176,3 +176,12 @@ def test_the_carry_avoids_an_object_the_raised_arm_hides_from_the_camera(context
     finally:
         world.close()
     assert result.success and not result.fallen, (result.message, result.fallen)
+
+
+def test_the_carry_ends_at_the_drop_pose_without_spinning_the_wrist():
+    from od_grasp_planner.clear_table import drop_joints
+    from od_grasp_planner.robot_description import DROP_JOINTS
+
+    q = np.array([-0.12, -0.03, 0.8, 0.0, -0.77, 3.14])
+    np.testing.assert_array_equal(drop_joints(q)[:5], DROP_JOINTS[:5])
+    assert drop_joints(q)[5] == 3.14

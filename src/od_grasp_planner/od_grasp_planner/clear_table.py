@@ -40,6 +40,15 @@ FALLEN_DROP_Z = 0.01
 FALLEN_MOVE_XY = 0.10
 
 
+def drop_joints(q_now: np.ndarray) -> np.ndarray:
+    """DROP_JOINTS with joint 6 left where it is: the drop does not care how the hand is turned
+    about its axis, and a carry that spins the wrist (often by pi, grasps being rolled by pi)
+    swings the held object off its axis and can shake it out of the fingers."""
+    q = DROP_JOINTS.copy()
+    q[5] = float(np.asarray(q_now, dtype=float)[5])
+    return q
+
+
 def with_hidden(now: Scene, before: Scene, leave_out: str = "") -> Scene:
     """``now`` plus the objects of ``before`` it does not show (except ``leave_out``), at their
     ``before`` poses, and ``before``'s unknown boxes.
@@ -244,7 +253,8 @@ class _Run:
         # The fingers are modelled at their measured closed width, not wide open.
         step = self.raise_hand(closed.width_m)
         if step.success:
-            step = self.go_to(DROP_JOINTS, "carry", self.params.carry_speed_fraction, closed.width_m)
+            step = self.go_to(drop_joints(self.backend.joint_positions()), "carry", self.params.carry_speed_fraction,
+                              closed.width_m)
         model.detach()
         if not step.success:
             return False, step.reason
