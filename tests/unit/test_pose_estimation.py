@@ -190,3 +190,19 @@ def test_can_standing_on_a_can_is_not_taken_for_the_long_can():
     ])
     result, _ = _run(scene)
     _check(result, scene)
+
+
+def test_a_stack_of_two_cans_is_not_taken_for_the_long_can_when_that_is_gone():
+    # wangwang (r 32 mm, 90 mm) standing on binggan (r 35 mm, 165 mm), leshi (r 33 mm, 206 mm) not on
+    # the table (picked before): the greedy selection let leshi explain most of the stack and left
+    # the rest unknown; the split revision replaces it by the two cans.
+    top_z = TABLE_TOP_Z + CAT.get("binggan").height + CAT.get("wangwang").height / 2
+    scene = Scene([
+        _obj("binggan", (0.70, -0.12)),
+        _obj("wangwang", (0.70, -0.12), rotation_about_axis(Z, 0.4), z=top_z),
+        _obj("dingshuji", (0.56, -0.10), rotation_about_axis(Z, 0.3)),
+    ])
+    result, _ = _run(scene)
+    assert sorted(o.name for o in result.objects) == ["binggan", "dingshuji", "wangwang"] and not result.unknown
+    _check(result, scene, names={"wangwang", "dingshuji"})
+    _check(result, scene, names={"binggan"}, pos_mm=10.0)  # only its side is seen: height less certain

@@ -49,7 +49,7 @@ from od_perception.object_selection import HypothesisScorer, Selected, select_ob
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
-from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs
+from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs, revise_splits
 from od_perception.symmetry import canonical_transform
 from od_perception.visibility import RangeImage
 
@@ -189,7 +189,7 @@ def estimate_objects(
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
-    if revise_conflicts(scorer) + revise_confusable_pairs(scorer):
+    if revise_conflicts(scorer) + revise_confusable_pairs(scorer) + revise_splits(objects, scorer):
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)

@@ -10,6 +10,12 @@
   X near B are accepted in turn in the context of the others; the swap stays when the two scores
   sum to more than the current pair's. Greedy order can give the longer can a stack of two
   shorter ones and the shorter one the longer can's place.
+- ``revise_splits``: an accepted object next to points nothing explains (at least
+  ``unknown_min_points`` within 2 cm of its surface) may be standing in for two objects, e.g. the
+  long can for a short can standing on a thicker one when the long can itself is not on the table.
+  Each of the three unused models with the best guesses near it goes first in turn, the best
+  second guess given it follows (in the context of the others); the best pair replaces it when
+  their scores sum to more than its own.
 """
 
 from __future__ import annotations
@@ -18,9 +24,12 @@ import numpy as np
 
 from od_grasp_planner.object_catalogue import ObjectModel
 from od_perception.object_selection import HypothesisScorer, Selected, best_this_round
+from od_perception.residual_explanation import unexplained_mask
 
 _CONFLICT_RATIO = 0.9
 _SWAP_RATIO = 0.8  # swapped guesses must rank at least this share of the pair's score to be tried
+_SPLIT_NEAR_M = 0.02  # unexplained points this close to an accepted object's surface make it a split suspect
+_SPLIT_FIRSTS = 3  # models whose best nearby guess is tried as the first of a split
 
 
 def revise_conflicts(scorer: HypothesisScorer) -> int:
@@ -117,3 +126,61 @@ def revise_confusable_pairs(scorer: HypothesisScorer) -> int:
             scorer.accepted = others[:i] + [keep[0]] + others[i:j - 1] + [keep[1]] + others[j - 1:]
             scorer.recompute_claims()
     return swapped
+
+
+def _best_near_any(scorer: HypothesisScorer, names: list[str], centre: np.ndarray, radius_m: float) -> Selected | None:
+    """The best acceptable guess among models ``names`` whose initial centre is within ``radius_m``."""
+    pool = {n: [c for c in scorer.candidates.get(n, [])
+                if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m] for n in names}
+    pool = {n: c for n, c in pool.items() if c}
+    best = best_this_round(scorer, pool) if pool else None
+    return Selected(best[1], best[2], best[0]) if best is not None else None
+
+
+def revise_splits(points: np.ndarray, scorer: HypothesisScorer) -> int:
+    """Replace an accepted object by two unused models when they explain its region better.
+
+    Only objects with at least ``unknown_min_points`` unexplained points within 2 cm of their
+    surface are tried (a stand-in for two objects leaves the part it cannot cover). Guesses of
+    unused models within half the object's diagonal plus 5 cm of its centre are considered: the
+    best of each of the top three models goes first, the best other one given it second, in the
+    context of all other accepted objects; the best pair stays when its scores sum to more than
+    the object's own score in that context. Returns how many objects were split.
+    """
+    params = scorer.params
+    split = 0
+    i = 0
+    while i < len(scorer.accepted):
+        current = scorer.accepted[i]
+        free = unexplained_mask(points, scorer)
+        t = current.world_from_object
+        near = scorer.models[current.name].distance((points[free] - t[:3, 3]) @ t[:3, :3]) < _SPLIT_NEAR_M
+        unused = [n for n in scorer.candidates if n not in {s.name for s in scorer.accepted}]
+        if int(near.sum()) < params.unknown_min_points or len(unused) < 2:
+            i += 1
+            continue
+        others = scorer.accepted[:i] + scorer.accepted[i + 1:]
+        scorer.accepted = list(others)
+        scorer.recompute_claims()
+        own = scorer.evaluate(current.name, t).score
+        reach = float(np.linalg.norm(scorer.models[current.name].model.half_extents)) + 0.05
+        # Each unused model's best guess near it goes first in turn (greedy order alone would put
+        # the thicker can on top of the stack, where the top cap says a can ends), then the best
+        # second one given it.
+        firsts = [f for f in (_best_near_any(scorer, [n], t[:3, 3], reach) for n in unused) if f is not None]
+        chosen, best_total = [], -np.inf
+        for first in sorted(firsts, key=lambda f: -f.evaluation.score)[:_SPLIT_FIRSTS]:
+            scorer.accepted = [*others, first]
+            scorer.recompute_claims()
+            second = _best_near_any(scorer, [n for n in unused if n != first.name], t[:3, 3], reach)
+            if second is not None and first.evaluation.score + second.evaluation.score > best_total:
+                chosen, best_total = [first, second], first.evaluation.score + second.evaluation.score
+        if chosen and best_total > own:
+            scorer.accepted = others[:i] + chosen + others[i:]
+            split += 1
+            i += 2
+        else:
+            scorer.accepted = others[:i] + [current] + others[i:]
+            i += 1
+        scorer.recompute_claims()
+    return split
