@@ -10,8 +10,9 @@ without overlap and ray cast them (synthetic_clouds). Then run estimate_objects 
 - false ids: reported objects absent from the scene or farther than that from their true pose;
 - position error (mm) = |t_est - t_true|; rotation error (deg) modulo the object's symmetry
   (symmetry.rotation_error_modulo_symmetry), over the correctly named objects in the scene;
-- time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time). The CLI
-  runs open3d single-threaded unless OMP_NUM_THREADS is set.
+- time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time);
+  estimate_objects runs open3d on one thread (determinism), and the CLI sets OMP_NUM_THREADS=1
+  for the rest (numpy's BLAS) unless it is set.
 
 Exit status 0, or 2 for bad arguments.
 """
@@ -20,8 +21,8 @@ from __future__ import annotations
 
 import os
 
-# open3d's OpenMP threads cost more than they give on the small ICP problems here when the two cores
-# are shared (measured: 0.35 s instead of 0.50 s median per scene under load); set before open3d loads.
+# Threads cost more than they give on the small problems here when the two cores are shared
+# (measured: 0.35 s instead of 0.50 s median per scene under load); set before numpy loads.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402

@@ -9,8 +9,9 @@ points (N, 3), world frame, metres
     catalogue object (object_selection); clusters that merge touching objects are explained by
     several models in turn
  -> each accepted object is re-scored against all the others; one that conflicts with later ones
-    is selected again among its own and the unused models' guesses, and pairs of cans of nearly
-    equal radius get a model swap check (selection_revision)
+    is selected again among its own and the unused models' guesses, pairs of cans of nearly
+    equal radius get a model swap check, and an object next to unexplained points a split check
+    (selection_revision)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
@@ -19,6 +20,11 @@ points (N, 3), world frame, metres
 
 Expected failures (empty cloud, too few points, no table) give an empty result with a warning;
 a cloud of the wrong shape raises ValueError.
+
+Deterministic: open3d's RANSAC is seeded, and open3d runs on one thread (its ICP sums over
+correspondences with TBB parallel reductions, whose order, and so the last bits of every refined
+pose, changed from run to run with more threads; OMP_NUM_THREADS does not reach TBB). The problems
+are small: one thread is as fast as two here.
 """
 
 from __future__ import annotations
@@ -143,6 +149,7 @@ def estimate_objects(
     if camera.shape != (3,) or not np.all(np.isfinite(camera)):
         raise ValueError(f"camera_position must be three finite numbers (world frame, metres), got {camera_position!r}")
     o3d.utility.random.seed(int(seed))
+    o3d.utility.set_max_threads(1)  # process-wide; see the module docstring (determinism)
     result = PerceptionResult()
 
     def finish(warning: str | None = None) -> PerceptionResult:

@@ -72,11 +72,12 @@ def _best_rank_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, rad
     return max(scores, default=-np.inf)
 
 
-def _best_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, radius_m: float) -> Selected | None:
-    """The best acceptable guess of model ``name`` whose initial centre is within ``radius_m``."""
-    near = [c for c in scorer.candidates.get(name, [])
-            if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m]
-    best = best_this_round(scorer, {name: near}) if near else None
+def _best_near(scorer: HypothesisScorer, names: list[str], centre: np.ndarray, radius_m: float) -> Selected | None:
+    """The best acceptable guess among models ``names`` whose initial centre is within ``radius_m``."""
+    pool = {n: [c for c in scorer.candidates.get(n, [])
+                if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m] for n in names}
+    pool = {n: c for n, c in pool.items() if c}
+    best = best_this_round(scorer, pool) if pool else None
     return Selected(best[1], best[2], best[0]) if best is not None else None
 
 
@@ -114,7 +115,7 @@ def revise_confusable_pairs(scorer: HypothesisScorer) -> int:
                     if name == place.name:
                         sel = Selected(name, place.world_from_object, scorer.evaluate(name, place.world_from_object))
                     else:
-                        sel = _best_near(scorer, name, place.world_from_object[:3, 3], reach)
+                        sel = _best_near(scorer, [name], place.world_from_object[:3, 3], reach)
                     if sel is None:
                         break
                     scorer.accept(sel.name, sel.world_from_object, sel.evaluation)
@@ -126,15 +127,6 @@ def revise_confusable_pairs(scorer: HypothesisScorer) -> int:
             scorer.accepted = others[:i] + [keep[0]] + others[i:j - 1] + [keep[1]] + others[j - 1:]
             scorer.recompute_claims()
     return swapped
-
-
-def _best_near_any(scorer: HypothesisScorer, names: list[str], centre: np.ndarray, radius_m: float) -> Selected | None:
-    """The best acceptable guess among models ``names`` whose initial centre is within ``radius_m``."""
-    pool = {n: [c for c in scorer.candidates.get(n, [])
-                if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m] for n in names}
-    pool = {n: c for n, c in pool.items() if c}
-    best = best_this_round(scorer, pool) if pool else None
-    return Selected(best[1], best[2], best[0]) if best is not None else None
 
 
 def revise_splits(points: np.ndarray, scorer: HypothesisScorer) -> int:
@@ -150,9 +142,9 @@ def revise_splits(points: np.ndarray, scorer: HypothesisScorer) -> int:
     params = scorer.params
     split = 0
     i = 0
+    free = unexplained_mask(points, scorer)  # the same until a split is accepted
     while i < len(scorer.accepted):
         current = scorer.accepted[i]
-        free = unexplained_mask(points, scorer)
         t = current.world_from_object
         near = scorer.models[current.name].distance((points[free] - t[:3, 3]) @ t[:3, :3]) < _SPLIT_NEAR_M
         unused = [n for n in scorer.candidates if n not in {s.name for s in scorer.accepted}]
@@ -167,18 +159,20 @@ def revise_splits(points: np.ndarray, scorer: HypothesisScorer) -> int:
         # Each unused model's best guess near it goes first in turn (greedy order alone would put
         # the thicker can on top of the stack, where the top cap says a can ends), then the best
         # second one given it.
-        firsts = [f for f in (_best_near_any(scorer, [n], t[:3, 3], reach) for n in unused) if f is not None]
+        firsts = [f for f in (_best_near(scorer, [n], t[:3, 3], reach) for n in unused) if f is not None]
         chosen, best_total = [], -np.inf
         for first in sorted(firsts, key=lambda f: -f.evaluation.score)[:_SPLIT_FIRSTS]:
             scorer.accepted = [*others, first]
             scorer.recompute_claims()
-            second = _best_near_any(scorer, [n for n in unused if n != first.name], t[:3, 3], reach)
+            second = _best_near(scorer, [n for n in unused if n != first.name], t[:3, 3], reach)
             if second is not None and first.evaluation.score + second.evaluation.score > best_total:
                 chosen, best_total = [first, second], first.evaluation.score + second.evaluation.score
         if chosen and best_total > own:
             scorer.accepted = others[:i] + chosen + others[i:]
             split += 1
             i += 2
+            scorer.recompute_claims()
+            free = unexplained_mask(points, scorer)
         else:
             scorer.accepted = others[:i] + [current] + others[i:]
             i += 1
