@@ -23,8 +23,9 @@ a cloud of the wrong shape raises ValueError.
 
 Deterministic: open3d's RANSAC is seeded, and open3d runs on one thread (its ICP sums over
 correspondences with TBB parallel reductions, whose order, and so the last bits of every refined
-pose, changed from run to run with more threads; OMP_NUM_THREADS does not reach TBB). The problems
-are small: one thread is as fast as two here.
+pose, changed from run to run with more threads; OMP_NUM_THREADS does not reach TBB). On an idle
+2-core machine this costs about 2x (0.36 s against 0.15-0.17 s median per 6-object scene); in the
+benchmark's two workers the cores are taken anyway.
 """
 
 from __future__ import annotations
