@@ -67,8 +67,17 @@ def canonical_world_from_object(model: ObjectModel, world_from_object: np.ndarra
         x = up / np.linalg.norm(up)
         t[:3, :3] = np.column_stack([x, np.cross(axis, x), axis])
         return t
-    candidates = r[None] @ box_symmetry_rotations(np.asarray(model.half_extents))
-    zz, xx = candidates[:, 2, 2], candidates[:, 0, 0]
-    best_z = zz >= zz.max() - _TIE_TOLERANCE
-    t[:3, :3] = candidates[int(np.argmax(np.where(best_z, xx, -np.inf)))]
+    t[:3, :3] = canonical_box_rotations(np.asarray(model.half_extents), r)[0]
     return t
+
+
+def canonical_box_rotations(half_extents: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Canonical representatives (P, 3, 3) of world_from_object rotations (P, 3, 3) or (3, 3) of
+    a box: the symmetric rotation whose z axis is closest to world z, then whose x axis is
+    closest to world x (vectorised; perception dedups its guesses with it too)."""
+    rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    candidates = rotations[:, None] @ box_symmetry_rotations(half_extents)[None]
+    zz, xx = candidates[:, :, 2, 2], candidates[:, :, 0, 0]
+    best_z = zz >= zz.max(axis=1, keepdims=True) - _TIE_TOLERANCE
+    pick = np.argmax(np.where(best_z, xx, -np.inf), axis=1)
+    return candidates[np.arange(len(rotations)), pick]

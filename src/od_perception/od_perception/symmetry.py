@@ -22,14 +22,13 @@ from __future__ import annotations
 import numpy as np
 
 from od_grasp_planner.object_catalogue import ObjectModel
-from od_grasp_planner.shape_symmetry import box_symmetry_rotations
+from od_grasp_planner.shape_symmetry import box_symmetry_rotations, canonical_box_rotations
 
 __all__ = [
     "box_symmetry_rotations", "canonical_rotation", "canonical_rotations", "canonical_transform",
     "rotation_angle_deg", "rotation_error_modulo_symmetry",
 ]
 
-_TIE_TOLERANCE = 1e-6
 
 
 def rotation_angle_deg(rotation: np.ndarray) -> np.ndarray:
@@ -68,11 +67,7 @@ def canonical_rotations(model: ObjectModel, rotations: np.ndarray) -> np.ndarray
         x = reference - np.sum(reference * axis, axis=1, keepdims=True) * axis
         x /= np.linalg.norm(x, axis=1, keepdims=True)
         return np.stack([x, np.cross(axis, x), axis], axis=2)
-    candidates = rotations[:, None] @ box_symmetry_rotations(np.asarray(model.half_extents))[None]
-    zz, xx = candidates[:, :, 2, 2], candidates[:, :, 0, 0]
-    best_z = zz >= zz.max(axis=1, keepdims=True) - _TIE_TOLERANCE
-    pick = np.argmax(np.where(best_z, xx, -np.inf), axis=1)
-    return candidates[np.arange(len(rotations)), pick]
+    return canonical_box_rotations(np.asarray(model.half_extents), rotations)
 
 
 def canonical_transform(model: ObjectModel, world_from_object: np.ndarray) -> np.ndarray:
