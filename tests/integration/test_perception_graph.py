@@ -53,6 +53,8 @@ def test_trigger_then_clear_a_table_from_perceived_poses(graph, client_node):
 
     accepted, _, result = clear_table_goal(client, "od", 0, lambda m: None, graph, timeout_s=180.0)
     assert accepted
-    assert result.success, f"{result.message}; perception log:\n{graph.processes['perception_node'].log_tail(10)}"
+    logs = "\n".join(f"{name} log:\n{graph.processes[name].log_tail(30)}"
+                     for name in ("perception_node", "executor_node"))
+    assert result.success, f"{result.message}; scene {names}\n{logs}"
     assert sorted(result.picked) == names
     assert not graph.dead()

@@ -7,6 +7,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from od_grasp_planner.ros import msg_conversions as mc  # noqa: E402
 from od_grasp_planner.ros.msg_conversions import msg_to_trajectory, trajectory_to_msg  # noqa: E402
 from od_grasp_planner.ros.ros_backend import drop_repeated_points  # noqa: E402
 
@@ -31,3 +32,79 @@ def test_distinct_points_at_one_time_are_kept_for_the_server_to_reject():
     q = np.zeros(6)
     t, p = drop_repeated_points(np.array([0.0, 0.0]), np.array([q, q + 0.5]))
     assert len(t) == 2
+
+
+@pytest.fixture
+def spun():
+    """Nodes in a context of their own (shut down afterwards, so nothing of it outlives the test),
+    spun by one MultiThreadedExecutor in a background thread once ``spun.start()`` is called."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    nodes = []
+
+    def add(name: str):
+        node = rclpy.create_node(name, context=context)
+        executor.add_node(node)
+        nodes.append(node)
+        return node
+
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    add.start = thread.start
+    yield add
+    executor.shutdown(timeout_sec=2.0)
+    thread.join(timeout=5.0)
+    for node in nodes:
+        node.destroy_node()
+    context.try_shutdown()
+
+
+@pytest.mark.parametrize("report_finished", [True, False], ids=["finished-in-result", "no-finished-stamp"])
+def test_a_capture_made_after_the_goal_was_sent_but_before_the_motion_is_not_an_observation(
+        spun, catalogue, report_finished):
+    """The robot takes a moment to start a goal; a cloud captured then (stamped after the goal was
+    sent) still shows the world before the motion, and must not be returned by observe()."""
+    import threading
+    import time
+
+    from rclpy.action import ActionServer
+
+    from od_grasp_planner.ros.ros_backend import LATCHED, BackendTimeouts, RosRobotBackend
+    from od_grasp_planner.scene_files import Scene, SceneObject
+    from od_interfaces_py.action import ExecuteTrajectory
+    from od_interfaces_py.msg import ObjectPoseArray
+
+    topic = "/test_backend/objects"
+    robot = spun("fake_robot_for_backend_test")
+    objects_pub = robot.create_publisher(ObjectPoseArray, topic, LATCHED)
+
+    def publish(z: float) -> None:
+        scene = Scene((SceneObject("mofang", (0.5, 0.0, z, 0.0, 0.0, 0.0, 1.0)),))
+        objects_pub.publish(mc.scene_to_msg(scene, catalogue, robot.get_clock().now().to_msg()))
+
+    def execute(goal_handle):
+        publish(0.10)  # captured after the goal was sent, before the arm moved: stale
+        time.sleep(0.05)  # the motion
+        result = ExecuteTrajectory.Result(success=True, message="reached", final_positions=[0.0] * 6, duration=0.05)
+        if report_finished:
+            result.finished = robot.get_clock().now().to_msg()
+        # The first capture after the motion arrives a little after the result.
+        threading.Timer(0.3, publish, args=(0.20,)).start()
+        goal_handle.succeed()
+        return result
+
+    server = ActionServer(robot, ExecuteTrajectory, "/arm/execute_trajectory", execute)
+    backend = RosRobotBackend(spun("backend_under_test"), topic, timeouts=BackendTimeouts(observe_s=5.0))
+    spun.start()
+    try:
+        step = backend.execute_trajectory(np.array([0.0, 0.05]), np.zeros((2, 6)))
+        assert step.success, step.reason
+        seen = backend.observe()
+        assert seen.get("mofang").pose[2] == pytest.approx(0.20), "observe() gave the capture from before the motion"
+    finally:
+        server.destroy()

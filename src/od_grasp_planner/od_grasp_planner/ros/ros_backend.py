@@ -1,8 +1,10 @@
 """RobotBackend over ROS: the clear-table loop drives a robot through its actions and topics.
 
 Arm: /arm/execute_trajectory (ExecuteTrajectory); gripper: /gripper/command (GripperCommand);
-joint state: the latest /joint_states; observation: the first objects message stamped after the
-last motion command was sent (so every observation is fresh, as it would be on hardware). Every
+joint state: the latest /joint_states; observation: the first objects message stamped at or after
+the last motion's ``finished`` time in its result (so every observation was captured after the
+motion stopped, as it would be on hardware; a capture made after a goal was sent but before the
+robot started it is stale). Every
 wait has a deadline: a missing or dead server becomes a failed StepResult / GripperResult naming
 it, or a RobotUnavailable exception where the protocol has no result (joint state, observe).
 Must be used from a thread other than the executor threads that spin ``node``.
@@ -85,7 +87,7 @@ class RosRobotBackend:
         self._cond = threading.Condition()
         self._joints: tuple[JointState, float] | None = None
         self._objects: ObjectPoseArray | None = None
-        self._fresh_after_ns = 0  # observations must be stamped at or after this (ROS time, ns)
+        self._fresh_after_ns = 0  # observations must be stamped at or after this (ROS time, ns): the last motion's end
         self._joints_after_ns = 0  # joint states must be stamped at or after this (end of the last motion)
         node.create_subscription(JointState, JOINT_STATES, self._on_joints, 10, callback_group=callback_group)
         node.create_subscription(ObjectPoseArray, objects_topic, self._on_objects, LATCHED,
@@ -144,7 +146,7 @@ class RosRobotBackend:
                 self._cond.wait(min(remaining, 0.05))
 
     def observe(self) -> Scene:
-        """The first objects message stamped after the last motion command, within observe_s."""
+        """The first objects message stamped at or after the last motion's end, within observe_s."""
         deadline = time.monotonic() + self.timeouts.observe_s
         with self._cond:
             while True:
@@ -207,17 +209,27 @@ class RosRobotBackend:
         if not client.wait_for_server(timeout_sec=self.timeouts.server_wait_s):
             return None, f"action server {name} is not available (waited {self.timeouts.server_wait_s:.0f} s)"
         self._fresh_after_ns = self.node.get_clock().now().nanoseconds
-        sent = client.send_goal_async(goal)
-        error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
-        if error:
-            return None, f"{name}: goal not accepted: {error}"
-        handle = sent.result()
-        if not handle.accepted:
-            return None, f"{name} rejected the goal"
-        result_future = handle.get_result_async()
-        error = self._wait(result_future, time.monotonic() + duration_s, client, name)
-        if error:
-            handle.cancel_goal_async()
-            return None, f"{name}: {error}"
-        self._joints_after_ns = self.node.get_clock().now().nanoseconds
-        return result_future.result().result, ""
+        try:
+            sent = client.send_goal_async(goal)
+            error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
+            if error:
+                return None, f"{name}: goal not accepted: {error}"
+            handle = sent.result()
+            if not handle.accepted:
+                return None, f"{name} rejected the goal"
+            result_future = handle.get_result_async()
+            error = self._wait(result_future, time.monotonic() + duration_s, client, name)
+            if error:
+                handle.cancel_goal_async()
+                return None, f"{name}: {error}"
+            result = result_future.result().result
+        finally:
+            received_ns = self.node.get_clock().now().nanoseconds
+            self._joints_after_ns = received_ns
+            self._fresh_after_ns = received_ns
+        # The server's stop time is exact (a capture stamped at or after it shows the result);
+        # without one (zero), the time the result arrived is later than the stop, so it is safe.
+        finished_ns = Time.from_msg(result.finished).nanoseconds
+        if finished_ns > 0:
+            self._fresh_after_ns = finished_ns
+        return result, ""

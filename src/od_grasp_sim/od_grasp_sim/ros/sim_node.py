@@ -3,8 +3,10 @@
 Publishes /joint_states (arm joint_1..6 in rad, fingers in m of travel), /camera/depth/points
 (PointCloud2 in "world", sensor-data QoS; after each reset and motion, and on a timer when
 cloud_rate_hz > 0, only while someone subscribes) and /od/sim/ground_truth (ObjectPoseArray,
-latched) after each reset and motion. Serves /od/sim/reset_scene and the action servers
-/arm/execute_trajectory and /gripper/command. One motion at a time; every pybullet call is made
+latched) after each reset and motion, each stamped when it was captured. Serves
+/od/sim/reset_scene and the action servers /arm/execute_trajectory and /gripper/command, whose
+results carry ``finished``, the time the goal's motion stopped: an observation stamped at or
+after it is fresh. One motion at a time; every pybullet call is made
 under one lock. time_scale = simulated seconds per wall-clock second (1 = real time; large values
 step the physics as fast as the CPU allows).
 """
@@ -121,15 +123,17 @@ class SimNode(Node):
             return
         from od_grasp_sim.depth_camera import DepthCamera
 
-        with self._sim_lock:
+        with self._sim_lock:  # stamped at capture: nothing moves while the lock is held
             self._camera = self._camera or DepthCamera()
             frame = self._camera.capture(self.world.client, exclude_body_ids=(self.world.robot.body_id,))
-        self.cloud_pub.publish(mc.points_to_cloud(frame.points_world, self.get_clock().now().to_msg()))
+            stamp = self.get_clock().now().to_msg()
+        self.cloud_pub.publish(mc.points_to_cloud(frame.points_world, stamp))
 
     def _publish_observations(self) -> None:
         with self._sim_lock:
             scene = self.world.object_poses()
-        self.truth_pub.publish(mc.scene_to_msg(scene, self.catalogue, self.get_clock().now().to_msg()))
+            stamp = self.get_clock().now().to_msg()
+        self.truth_pub.publish(mc.scene_to_msg(scene, self.catalogue, stamp))
         self._publish_cloud()
 
     # --- reset ----------------------------------------------------------------------------------
@@ -191,11 +195,15 @@ class SimNode(Node):
 
     # --- actions --------------------------------------------------------------------------------
     def _run_motion(self, goal_handle, motion, feedback):
-        """Run ``motion()`` with the locks held, feedback and cancel checks; returns (result or None, error)."""
+        """Run ``motion()`` with the locks held, feedback and cancel checks.
+
+        Returns (result or None, error, finished): ``finished`` is the ROS time (builtin_interfaces
+        Time) at which the world stopped changing for this goal, taken under the simulation lock, so
+        every observation stamped at or after it was captured after the motion."""
         if not self._motion_lock.acquire(blocking=False):
             self.get_logger().warning("rejected a motion goal: another motion is executing")
             self._publish_observations()
-            return None, "busy: another motion is executing"
+            return None, "busy: another motion is executing", self.get_clock().now().to_msg()
         last = [time.monotonic()]
 
         def hook() -> None:
@@ -211,15 +219,17 @@ class SimNode(Node):
             with self._sim_lock:
                 self._step_hook = hook
                 try:
-                    return motion(), ""
+                    out, error = motion(), ""
                 except _Cancelled:
                     self.world.robot.command_arm(self.world.joint_positions())
                     self.world.robot.command_fingers(self.world.robot.finger_positions(), 30.0, 0.05)
-                    return None, "cancelled"
+                    out, error = None, "cancelled"
                 except ValueError as exc:
-                    return None, str(exc)
+                    out, error = None, str(exc)
                 finally:
                     self._step_hook = None
+                    finished = self.get_clock().now().to_msg()
+            return out, error, finished
         finally:
             self._motion_lock.release()
             self._publish_observations()
@@ -231,6 +241,7 @@ class SimNode(Node):
         except ValueError as exc:
             result.message = f"invalid trajectory: {exc}"
             result.final_positions = self._state[0][:6].tolist()
+            result.finished = self.get_clock().now().to_msg()
             self.get_logger().warning(result.message)
             self._publish_observations()  # every goal is followed by an observation, even a refused one
             goal_handle.abort()
@@ -242,7 +253,8 @@ class SimNode(Node):
             return ExecuteTrajectory.Feedback(progress=min(1.0, (self.world.sim_time_s - t0) / total),
                                               positions=self._state[0][:6].tolist())
 
-        out, error = self._run_motion(goal_handle, lambda: self.backend.execute_trajectory(times, positions), feedback)
+        out, error, result.finished = self._run_motion(
+            goal_handle, lambda: self.backend.execute_trajectory(times, positions), feedback)
         result.final_positions = self._state[0][:6].tolist()
         result.duration = self.world.sim_time_s - t0
         if out is None or not out.success:
@@ -266,6 +278,7 @@ class SimNode(Node):
             error = ""
         if error:
             result.message, result.width = error, float(rd.MAX_OPENING_M - self._state[0][6:].sum())
+            result.finished = self.get_clock().now().to_msg()
             self.get_logger().warning(f"gripper command refused: {error}")
             self._publish_observations()
             goal_handle.abort()
@@ -276,7 +289,7 @@ class SimNode(Node):
         else:
             def run():
                 return self.backend.close_gripper(float(request.max_effort))
-        out, error = self._run_motion(
+        out, error, result.finished = self._run_motion(
             goal_handle, run, lambda: GripperCommand.Feedback(width=float(rd.MAX_OPENING_M - self._state[0][6:].sum())))
         result.width = float(rd.MAX_OPENING_M - self._state[0][6:].sum())
         if out is None:
