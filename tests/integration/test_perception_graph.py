@@ -58,3 +58,21 @@ def test_trigger_then_clear_a_table_from_perceived_poses(graph, client_node):
     assert result.success, f"{result.message}; scene {names}\n{logs}"
     assert sorted(result.picked) == names
     assert not graph.dead()
+
+
+def test_a_clear_right_after_a_reset_plans_on_the_new_table(graph, client_node):
+    """Perceived objects lag the table: a goal sent at once after a reset must not plan on the
+    previous table's perception (it did: nothing picked, or the old poses executed on the new table)."""
+    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
+
+    client = SimpleNamespace(node=client_node)
+    for seed in (1, 2):  # the second reset replaces a table that perception has seen
+        reply = reset_scene(client, 2, seed, graph=graph)
+        assert reply.success, reply.message
+        names = sorted(o.name for o in reply.objects.objects)
+        accepted, _, result = clear_table_goal(client, "od", 0, lambda m: None, graph, timeout_s=180.0)
+        assert accepted
+        logs = "\n".join(f"{name} log:\n{graph.processes[name].log_tail(30)}"
+                         for name in ("perception_node", "executor_node"))
+        assert result.success, f"seed {seed}: {result.message}; scene {names}\n{logs}"
+        assert sorted(result.picked) == names, f"seed {seed}"

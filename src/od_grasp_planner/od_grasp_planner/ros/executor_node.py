@@ -127,6 +127,8 @@ class ExecutorNode(Node):
         missing = b.wait_ready()
         if missing:
             return self._end(goal_handle, result, "cannot start: missing " + ", ".join(missing), "abort")
+        if p.object_source == "perception":
+            b.expect_new_observation()  # perceived objects lag the table: plan on a capture made from now on
         self.planner.params = planner_params(p.order_time_limit_s, planning_time_limit_s=p.planning_time_limit_s,
                                              seed=p.seed)
         loop = replace(ClearTableParams(), lift_m=p.lift_m, speed_fraction=p.speed_fraction)

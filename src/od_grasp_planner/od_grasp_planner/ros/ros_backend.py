@@ -126,6 +126,14 @@ class RosRobotBackend:
             time.sleep(0.05)
         return missing
 
+    def expect_new_observation(self) -> None:
+        """From now on observe() only takes objects stamped at or after now.
+
+        For a streamed source (perception, whose latest message may predate a change made to the
+        table since the last motion, such as a scene reset): called when a goal starts."""
+        with self._cond:
+            self._fresh_after_ns = max(self._fresh_after_ns, self.node.get_clock().now().nanoseconds)
+
     # --- RobotBackend ---------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
         """Arm joints from the first /joint_states stamped after the last motion ended (fresh)."""

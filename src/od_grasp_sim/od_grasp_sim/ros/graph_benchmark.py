@@ -5,9 +5,11 @@
 2. For each seed: the same random table (scene rng [seed, N, 0], as od-bench's scene index 0)
    cleared through the graph (/od/clear_table) and by the headless loop (clear_table over
    BulletBackend in this process); wall seconds per pick and whether picks and fallen agree.
+   With --perception both observe through perception (perception_node and sim_node's depth
+   cloud in the graph, the same estimate_objects on the same camera in process).
 The sim runs as fast as the CPU allows in both (graph time_scale 1e6, headless time_scale 0).
 
-    python -m od_grasp_sim.ros.graph_benchmark --objects 6 --seeds 0 1 2
+    python -m od_grasp_sim.ros.graph_benchmark --objects 6 --seeds 0 1 2 [--perception]
 
 It lives in od_grasp_sim because it runs the headless loop too (the planner package imports no sim).
 """
@@ -22,7 +24,7 @@ import time
 
 import numpy as np
 
-from od_grasp_planner.ros.bringup import Bringup, add_common_arguments, config_from_args
+from od_grasp_planner.ros.bringup import Bringup, add_common_arguments, config_from_args, parse_overrides
 from od_grasp_planner.ros.demo import GraphClient, clear_table_goal, reset_scene, wait_future
 
 FAST = 1.0e6
@@ -44,8 +46,32 @@ def plan_latency(client: GraphClient, method: str, calls: int) -> list[float]:
     return times
 
 
-def headless(objects: int, seed: int, method: str, context):
-    """(result, wall s) of the headless loop on the scene the sim node drops for (seed, objects)."""
+def wait_for_objects(client: GraphClient, topic: str, after, timeout_s: float = 30.0) -> None:
+    """Wait until ``topic`` (latched ObjectPoseArray) has a message stamped at or after ``after``."""
+    import threading
+
+    from rclpy.time import Time
+
+    from od_grasp_planner.ros.ros_backend import LATCHED
+    from od_interfaces_py.msg import ObjectPoseArray
+
+    after_ns, seen = Time.from_msg(after).nanoseconds, threading.Event()
+
+    def on_objects(msg) -> None:
+        if Time.from_msg(msg.header.stamp).nanoseconds >= after_ns:
+            seen.set()
+
+    subscription = client.node.create_subscription(ObjectPoseArray, topic, on_objects, LATCHED)
+    try:
+        if not seen.wait(timeout_s):
+            raise RuntimeError(f"no objects on {topic} within {timeout_s:.0f} s of the reset")
+    finally:
+        client.node.destroy_subscription(subscription)
+
+
+def headless(objects: int, seed: int, method: str, context, observe: str = "ground_truth", perception_seed: int = 0):
+    """(result, wall s) of the headless loop on the scene the sim node drops for (seed, objects),
+    observing ground truth or the depth camera through perception (seeded as perception_node)."""
     from od_grasp_planner.clear_table import clear_table
     from od_grasp_sim.benchmark import SceneSpec, make_observer, prepare_world
     from od_grasp_sim.execution import BulletBackend
@@ -53,7 +79,7 @@ def headless(objects: int, seed: int, method: str, context):
     world, _ = prepare_world(SceneSpec(objects, 0), context.catalogue, seed)
     try:
         t0 = time.perf_counter()
-        result = clear_table(make_observer(world, "ground_truth", seed), BulletBackend(world), context, method)
+        result = clear_table(make_observer(world, observe, perception_seed), BulletBackend(world), context, method)
         return result, time.perf_counter() - t0
     finally:
         world.close()
@@ -88,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     add_common_arguments(parser)
     args = parser.parse_args(argv)
     args.set.append(f"sim_node.time_scale={FAST}")
+    # --perception: the graph plans on /od/objects, the headless loop on the same perception code.
+    observe = "perception" if args.perception else "ground_truth"
+    perception_seed = int(parse_overrides(args.set).get("perception_node", {}).get("seed", 0))
     from od_grasp_planner.pipeline import PlannerContext
 
     context = PlannerContext.create()
@@ -99,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         client = GraphClient(domain)
         try:
             reply = reset_scene(client, args.objects, args.seeds[0], graph=graph)
-            time.sleep(0.5)  # let the planner receive the new latched objects
+            wait_for_objects(client, "/od/objects" if args.perception else "/od/sim/ground_truth",
+                             reply.objects.header.stamp)
+            time.sleep(0.2)  # the planner's subscription gets the same message
             service = plan_latency(client, args.method, args.plan_calls)
             local = in_process_plan(args.objects, args.seeds[0], args.method, context, args.plan_calls)
             print(f"plan ({args.method}, {len(reply.objects.objects)} objects, seed {args.seeds[0]}): "
@@ -109,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                 t0 = time.perf_counter()
                 _, _, g = clear_table_goal(client, args.method, graph=graph)
                 g_wall = time.perf_counter() - t0
-                h, h_wall = headless(args.objects, seed, args.method, context)
+                h, h_wall = headless(args.objects, seed, args.method, context, observe, perception_seed)
                 rows.append((seed, list(g.picked), list(g.fallen), g_wall, list(h.picked), list(h.fallen), h_wall))
                 same = list(g.picked) == list(h.picked) and sorted(g.fallen) == sorted(h.fallen)
                 print(f"seed {seed}: graph picked {list(g.picked)} fallen {list(g.fallen)} in {g_wall:.1f} s "
