@@ -187,7 +187,8 @@ def test_clear_table_unknown_method_then_single_goal_and_cancel(graph, client_no
         assert not second.accepted, "a second goal must be rejected while one runs"
         wait_future(first.cancel_goal_async(), 10.0)
         outcome = wait_future(first.get_result_async(), 60.0)
-        assert outcome.status == GoalStatus.STATUS_CANCELED and "cancelled" in outcome.result.message
+        assert outcome.status == GoalStatus.STATUS_CANCELED and "cancelled" in outcome.result.message, \
+            (outcome.status, outcome.result.message)
     finally:
         client.destroy()
     # max_picks: one pick, then stop with a message saying so.

@@ -4,9 +4,9 @@ Arm: /arm/execute_trajectory (ExecuteTrajectory); gripper: /gripper/command (Gri
 joint state: the latest /joint_states; observation: the first objects message stamped at or after
 the last motion's ``finished`` time in its result (so every observation was captured after the
 motion stopped, as it would be on hardware; a capture made after a goal was sent but before the
-robot started it is stale). Every
-wait has a deadline: a missing or dead server becomes a failed StepResult / GripperResult naming
-it, or a RobotUnavailable exception where the protocol has no result (joint state, observe).
+robot started it is stale). Every wait has a deadline: a missing or dead server becomes a failed
+StepResult / GripperResult naming it, or a RobotUnavailable exception where the protocol has no
+result (joint state, observe).
 Must be used from a thread other than the executor threads that spin ``node``.
 """
 
@@ -216,28 +216,26 @@ class RosRobotBackend:
         """Send a goal and wait for its result; returns (result, '') or (None, reason)."""
         if not client.wait_for_server(timeout_sec=self.timeouts.server_wait_s):
             return None, f"action server {name} is not available (waited {self.timeouts.server_wait_s:.0f} s)"
+        # Until a result says when the motion stopped, anything captured after the send may show it
+        # (a goal that times out, is cancelled or refused has no stop time; the server publishes
+        # after it anyway, and an event-driven source such as ground truth publishes nothing later).
         self._fresh_after_ns = self.node.get_clock().now().nanoseconds
-        try:
-            sent = client.send_goal_async(goal)
-            error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
-            if error:
-                return None, f"{name}: goal not accepted: {error}"
-            handle = sent.result()
-            if not handle.accepted:
-                return None, f"{name} rejected the goal"
-            result_future = handle.get_result_async()
-            error = self._wait(result_future, time.monotonic() + duration_s, client, name)
-            if error:
-                handle.cancel_goal_async()
-                return None, f"{name}: {error}"
-            result = result_future.result().result
-        finally:
-            received_ns = self.node.get_clock().now().nanoseconds
-            self._joints_after_ns = received_ns
-            self._fresh_after_ns = received_ns
-        # The server's stop time is exact (a capture stamped at or after it shows the result);
-        # without one (zero), the time the result arrived is later than the stop, so it is safe.
+        sent = client.send_goal_async(goal)
+        error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
+        if error:
+            return None, f"{name}: goal not accepted: {error}"
+        handle = sent.result()
+        if not handle.accepted:
+            return None, f"{name} rejected the goal"
+        result_future = handle.get_result_async()
+        error = self._wait(result_future, time.monotonic() + duration_s, client, name)
+        if error:
+            handle.cancel_goal_async()
+            return None, f"{name}: {error}"
+        result = result_future.result().result
+        self._joints_after_ns = self.node.get_clock().now().nanoseconds
+        # The server's stop time is exact (a capture stamped at or after it shows the result); without
+        # one (zero), the time the result arrived is later than the stop, so it is safe.
         finished_ns = Time.from_msg(result.finished).nanoseconds
-        if finished_ns > 0:
-            self._fresh_after_ns = finished_ns
+        self._fresh_after_ns = finished_ns if finished_ns > 0 else self._joints_after_ns
         return result, ""
