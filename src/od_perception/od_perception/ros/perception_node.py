@@ -30,6 +30,7 @@ from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_interfaces_py.msg import ObjectPoseArray
 from od_perception.perception_params import PerceptionParams, params_from_mapping
 from od_perception.pose_estimation import PerceptionResult, estimate_objects
+from od_perception.ros.latest_only import LatestOnly
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CAMERA_PARAM = "camera_position_m"
@@ -60,7 +61,10 @@ class PerceptionNode(Node):
         self.perception = params_from_mapping({**scalar, CAMERA_PARAM: list(camera)}, "perception_node parameters")
         self.catalogue = load_catalogue()
         self._latest: tuple[PointCloud2, float] | None = None
-        self._busy = threading.Lock()
+        self._busy = threading.Lock()  # one cloud at a time, continuous or triggered
+        # Continuous mode: a cloud arriving while the previous one is processed is next, not
+        # dropped (the first cloud after a motion is the observation the executor waits for).
+        self._continuous = LatestOnly(self._process_exclusively)
         self.objects_pub = self.create_publisher(ObjectPoseArray, "/od/objects", LATCHED)
         work = MutuallyExclusiveCallbackGroup()
         self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, qos_profile_sensor_data,
@@ -70,11 +74,12 @@ class PerceptionNode(Node):
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         self._latest = (msg, time.monotonic())
-        if self.params.mode == "continuous" and self._busy.acquire(blocking=False):
-            try:
-                self._process(msg)
-            finally:
-                self._busy.release()
+        if self.params.mode == "continuous":
+            self._continuous.submit(msg)
+
+    def _process_exclusively(self, msg: PointCloud2) -> PerceptionResult | None:
+        with self._busy:
+            return self._process(msg)
 
     def _on_trigger(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self._latest is None:
@@ -88,8 +93,7 @@ class PerceptionNode(Node):
             response.message = f"the newest cloud is stale: received {age:.1f} s ago (limit {limit} s)"
             self.get_logger().warning(response.message)
             return response
-        with self._busy:
-            result = self._process(msg)
+        result = self._process_exclusively(msg)
         response.success = result is not None and not result.warnings
         response.message = self._summary(result) if result is not None else "the cloud could not be read"
         return response
