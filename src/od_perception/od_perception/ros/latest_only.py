@@ -10,7 +10,7 @@ T = TypeVar("T")
 
 
 class LatestOnly(Generic[T]):
-    """``submit(item)`` from any thread; items are processed one at a time, newest first.
+    """``submit(item)`` from any thread; items are processed one at a time, the newest waiting one next.
 
     A thread that submits while nothing is being processed processes its item, then whatever
     arrived meanwhile: only the newest of those (older ones are skipped, they are out of date). A
