@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -101,6 +102,40 @@ def test_plan_before_any_objects_arrive(node_processes, client_node):
         proc.log_tail()
     reply = _call(client_node, PlanClearTable, "/lonely/plan", PlanClearTable.Request(method="od"))
     assert not reply.success and "no objects received yet on /od/objects" in reply.message
+    assert proc.is_running()
+
+
+def test_plan_request_waits_for_objects_that_arrive_just_after_it(node_processes, client_node, catalogue):
+    """Right after start-up a latched objects message may not have reached the planner yet; a plan
+    request then waits for it (input_wait_s) instead of answering that none was received."""
+    from od_grasp_planner.robot_description import HOME_JOINTS
+    from od_grasp_planner.ros import msg_conversions as mc
+    from od_grasp_planner.ros.demo import wait_future
+    from od_grasp_planner.ros.graph_readiness import wait_for_graph
+    from od_grasp_planner.ros.ros_backend import LATCHED
+    from od_grasp_planner.scene_files import Scene, SceneObject
+    from od_interfaces_py.msg import ObjectPoseArray
+    from od_interfaces_py.srv import PlanClearTable
+
+    remaps = ["__node:=waiting_planner", "/od/plan_clear_table:=/waiting/plan", "/od/plan:=/waiting/od_plan",
+              "/od/markers:=/waiting/markers", "/od/objects:=/waiting/objects"]
+    args = [a for r in remaps for a in ("-r", r)] + ["-p", "object_source:=perception", "-p", "input_wait_s:=10.0"]
+    proc = node_processes("waiting_planner", "od_grasp_planner.ros.planner_node", "--ros-args", *args)
+    assert not wait_for_graph(client_node, services=("/waiting/plan",), timeout_s=30, alive=proc.is_running), \
+        proc.log_tail()
+    client = client_node.create_client(PlanClearTable, "/waiting/plan")
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(PlanClearTable.Request(method="od", start_joints=HOME_JOINTS.tolist()))
+        time.sleep(0.5)  # the request is being served: its objects are published only now
+        publisher = client_node.create_publisher(ObjectPoseArray, "/waiting/objects", LATCHED)
+        scene = Scene([SceneObject("leshi", np.array([0.65, 0.0, 0.07, 0.0, 0.0, 0.0, 1.0]))])
+        publisher.publish(mc.scene_to_msg(scene, catalogue, client_node.get_clock().now().to_msg()))
+        reply = wait_future(future, 60.0)
+    finally:
+        client_node.destroy_client(client)
+    assert reply.success, reply.message
+    assert list(reply.plan.order) == ["leshi"]
     assert proc.is_running()
 
 

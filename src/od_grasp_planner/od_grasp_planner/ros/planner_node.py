@@ -36,6 +36,8 @@ PARAMS = (
               (0.0, 3600.0)),
     ParamSpec("max_objects_age_s", 0.0, "refuse to plan when the objects message is older, s (0 = no limit)",
               (0.0, 3600.0)),
+    ParamSpec("input_wait_s", 1.0, "how long a plan request waits for the first objects / joint-state message "
+              "when none has arrived yet (e.g. right after start-up, before discovery), s", (0.0, 60.0)),
     ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
     ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
     ParamSpec("max_trials", 0, "motion-planning trials per call (0 = every candidate)", (0, 100000)),
@@ -81,6 +83,17 @@ class PlannerNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         self._joints = (msg, time.monotonic())
 
+    def _await_first_inputs(self, request: PlanClearTable.Request) -> None:
+        """Wait up to input_wait_s for the messages the request needs and none of which has arrived
+        (a latched objects message reaches a new subscriber only once discovery has matched them)."""
+        def missing() -> bool:
+            return ((not request.use_given_objects and self._objects is None)
+                    or (not len(request.start_joints) and self._joints is None))
+
+        deadline = time.monotonic() + self.params.input_wait_s
+        while missing() and time.monotonic() < deadline:
+            time.sleep(0.02)
+
     def _inputs(self, request: PlanClearTable.Request):
         """(scene, start joints, excluded grasps), or ValueError saying what is missing, stale or invalid."""
         p = self.params
@@ -117,6 +130,7 @@ class PlannerNode(Node):
             response.message = f"unknown method {request.method!r}; expected one of {', '.join(METHODS)}"
             return response
         try:
+            self._await_first_inputs(request)
             scene, start_q, excluded = self._inputs(request)
             with self._lock:
                 p = self.params
