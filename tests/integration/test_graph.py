@@ -163,7 +163,7 @@ def test_depth_cloud_after_a_reset(graph, client_node):
     from sensor_msgs.msg import PointCloud2
 
     from od_grasp_planner.ros.demo import reset_scene
-    from od_grasp_planner.ros.graph_readiness import _wait
+    from od_grasp_planner.ros.graph_readiness import wait_until
     from od_grasp_planner.ros.msg_conversions import cloud_to_points
 
     clouds: list[PointCloud2] = []
@@ -171,9 +171,9 @@ def test_depth_cloud_after_a_reset(graph, client_node):
     sub = client_node.create_subscription(PointCloud2, "/camera/depth/points",
                                           lambda m: (clouds.append(m), got.set()), qos_profile_sensor_data)
     try:
-        assert _wait(lambda: sub.get_publisher_count() > 0, 10.0, None)
+        assert wait_until(lambda: sub.get_publisher_count() > 0, 10.0)
         # The sim renders only while someone subscribes; it must also have matched us before the reset.
-        assert _wait(lambda: graph.probe_node().count_subscribers("/camera/depth/points") > 0, 10.0, None)
+        assert wait_until(lambda: graph.probe_node().count_subscribers("/camera/depth/points") > 0, 10.0)
         assert reset_scene(_client(client_node), 2, 5, graph=graph).success
         assert got.wait(20.0), "no point cloud after a reset"
         cloud = clouds[-1]

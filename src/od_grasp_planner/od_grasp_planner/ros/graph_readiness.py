@@ -8,7 +8,8 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 
-def _wait(predicate: Callable[[], bool], timeout_s: float, alive: Callable[[], bool] | None) -> bool:
+def wait_until(predicate: Callable[[], bool], timeout_s: float, alive: Callable[[], bool] | None = None) -> bool:
+    """Poll ``predicate`` every 20 ms until it holds (True), the deadline, or ``alive()`` turns false."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
@@ -48,5 +49,5 @@ def wait_for_graph(
     checks = [(s, lambda s=s: service_ready(node, s)) for s in services]
     checks += [(a, lambda a=a: action_server_ready(node, a)) for a in actions]
     checks += [(t, lambda t=t: topic_published(node, t)) for t in topics]
-    _wait(lambda: all(check() for _, check in checks), timeout_s, alive)
+    wait_until(lambda: all(check() for _, check in checks), timeout_s, alive)
     return [name for name, check in checks if not check()]

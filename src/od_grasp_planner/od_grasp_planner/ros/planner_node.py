@@ -20,6 +20,7 @@ from visualization_msgs.msg import MarkerArray
 
 from od_grasp_planner.pipeline import METHODS, PlannerContext, plan_table
 from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.ros.graph_readiness import wait_until
 from od_grasp_planner.ros.markers import plan_markers
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, planner_params
@@ -86,13 +87,8 @@ class PlannerNode(Node):
     def _await_first_inputs(self, request: PlanClearTable.Request) -> None:
         """Wait up to input_wait_s for the messages the request needs and none of which has arrived
         (a latched objects message reaches a new subscriber only once discovery has matched them)."""
-        def missing() -> bool:
-            return ((not request.use_given_objects and self._objects is None)
-                    or (not len(request.start_joints) and self._joints is None))
-
-        deadline = time.monotonic() + self.params.input_wait_s
-        while missing() and time.monotonic() < deadline:
-            time.sleep(0.02)
+        wait_until(lambda: (request.use_given_objects or self._objects is not None)
+                   and (len(request.start_joints) > 0 or self._joints is not None), self.params.input_wait_s)
 
     def _inputs(self, request: PlanClearTable.Request):
         """(scene, start joints, excluded grasps), or ValueError saying what is missing, stale or invalid."""
