@@ -46,7 +46,7 @@ def planner(module_node):
     args = ["-r", "__node:=fuzz_planner", "-r", "/od/plan_clear_table:=/fuzz/plan", "-r", "/od/plan:=/fuzz/od_plan",
             "-r", "/od/markers:=/fuzz/markers", "-r", "/od/sim/ground_truth:=/fuzz/ground_truth",
             "-r", "/joint_states:=/fuzz/joint_states",
-            "-p", "input_wait_s:=0.0", "-p", "planning_time_limit_s:=0.05", "-p", "max_trials:=3"]
+            "-p", "input_wait_s:=0.0", "-p", "planning_check_budget:=2000", "-p", "max_trials:=3"]
     return module_node("fuzz_planner", "od_grasp_planner.ros.planner_node", "--ros-args", *args)
 
 

@@ -43,7 +43,7 @@ mofang 0.62 0 0.14 0 0 0 1
 
 @pytest.fixture(scope="module")
 def context():
-    fast = ConfigurationParams(planning_time_limit_s=0.3)
+    fast = ConfigurationParams(planning_check_budget=10_000)
     return PlannerContext.create(params=PlannerParams(configuration=fast))
 
 

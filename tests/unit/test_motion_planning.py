@@ -1,11 +1,14 @@
 """OMPL joint planning, Cartesian lines and time parameterisation (motion_planning.py)."""
 
+import time
+
 import numpy as np
 import pytest
 
 from od_grasp_planner.collision_model import CollisionModel
 from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
 from od_grasp_planner.motion_planning import (
+    CheckBudget,
     interpolate_joint_path,
     path_is_valid,
     plan_cartesian_line,
@@ -64,7 +67,7 @@ def test_rrtconnect_goes_around_the_post_and_every_interpolated_state_is_valid(m
     fn = model.validity_fn()
     assert fn(Q_RIGHT) and fn(Q_LEFT)
     assert not path_is_valid(np.stack([Q_RIGHT, Q_LEFT]), fn)  # the straight sweep hits the post
-    plan = plan_joint_path(Q_RIGHT, Q_LEFT, fn, time_limit_s=2.0, seed=5)
+    plan = plan_joint_path(Q_RIGHT, Q_LEFT, fn, CheckBudget(100_000), seed=5)
     assert plan.success, plan.reason
     assert plan.path.shape[0] >= 3
     np.testing.assert_allclose(plan.path[0], Q_RIGHT)
@@ -93,8 +96,38 @@ def test_failures_are_results_with_reasons(model):
     plan = plan_joint_path(outside, Q_LEFT, model.validity_fn())
     assert not plan.success and "limits" in plan.reason
     walls = lambda q: abs(q[0]) > 0.5  # noqa: E731 - joint 1 may never cross zero: no path exists
-    plan = plan_joint_path(Q_RIGHT, Q_LEFT, walls, time_limit_s=0.2)
-    assert not plan.success and "RRTConnect" in plan.reason
+    budget = CheckBudget(3000)
+    plan = plan_joint_path(Q_RIGHT, Q_LEFT, walls, budget)
+    assert not plan.success and "RRTConnect" in plan.reason and "3000 collision checks" in plan.reason
+    assert budget.exhausted
+
+
+def test_the_budget_is_counted_not_timed_so_a_slow_checker_plans_the_same_path(model):
+    # The same request on a machine 'under load' (every check 0.3 ms slower) gives the same path
+    # and the same number of checks: nothing in the search depends on the clock.
+    fast_fn = model.validity_fn()
+
+    def slow_fn(q):
+        time.sleep(0.0003)
+        return fast_fn(q)
+
+    fast_budget, slow_budget = CheckBudget(100_000), CheckBudget(100_000)
+    fast = plan_joint_path(Q_RIGHT, Q_LEFT, fast_fn, fast_budget, seed=5)
+    slow = plan_joint_path(Q_RIGHT, Q_LEFT, slow_fn, slow_budget, seed=5)
+    assert fast.success and slow.success
+    np.testing.assert_array_equal(fast.path, slow.path)
+    assert fast_budget.used == slow_budget.used > 0
+
+
+def test_a_shared_budget_is_spent_across_searches_and_refuses_bad_limits(model):
+    fn = model.validity_fn()
+    budget = CheckBudget(100_000)
+    plan_joint_path(Q_RIGHT, Q_LEFT, fn, budget, seed=5)
+    first = budget.used
+    plan_joint_path(Q_RIGHT, Q_LEFT, fn, budget, seed=5)
+    assert budget.used == 2 * first
+    with pytest.raises(ValueError, match="at least 1"):
+        CheckBudget(0)
 
 
 def test_a_thin_obstacle_between_coarse_checks_is_caught_by_the_fine_final_check():
@@ -109,7 +142,7 @@ def test_a_thin_obstacle_between_coarse_checks_is_caught_by_the_fine_final_check
     coarse_only = plan_joint_path(start, goal, band, final_resolution_rad=np.radians(1.5))
     assert coarse_only.success and "direct" in coarse_only.reason
     assert not path_is_valid(coarse_only.path, band, np.radians(0.05))  # the coarse answer is wrong
-    plan = plan_joint_path(start, goal, band, time_limit_s=2.0, seed=3)
+    plan = plan_joint_path(start, goal, band, CheckBudget(100_000), seed=3)
     assert plan.success, plan.reason
     assert "direct" not in plan.reason
     assert path_is_valid(plan.path, band, np.radians(0.5))

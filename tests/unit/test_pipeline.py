@@ -23,7 +23,7 @@ leshi 0.70 -0.10 0.123 0 0 0 1
 
 @pytest.fixture(scope="module")
 def context():
-    fast = ConfigurationParams(planning_time_limit_s=0.3)
+    fast = ConfigurationParams(planning_check_budget=10_000)
     return PlannerContext.create(params=PlannerParams(configuration=fast))
 
 
@@ -107,7 +107,7 @@ def test_od_plan_bad_input_exits_2_with_one_line(tmp_path, capsys, text, where):
 @pytest.mark.slow
 @pytest.mark.parametrize("n", [3, 4])
 def test_every_published_scene_plans(context, n):
-    quick = replace(context, params=PlannerParams(configuration=ConfigurationParams(planning_time_limit_s=0.2,
+    quick = replace(context, params=PlannerParams(configuration=ConfigurationParams(planning_check_budget=8_000,
                                                                                     max_trials=20)))
     found = 0
     for path in published_scene_files(n):

@@ -8,7 +8,7 @@ planner_node:
     max_objects_age_s: 0.0        # refuse to plan on an older objects message, s (0 = no limit)
     input_wait_s: 1.0             # a plan request waits this long for a first objects / joint-state message, s
     order_time_limit_s: 0.1       # branch-and-bound budget, s
-    planning_time_limit_s: 1.0    # RRTConnect budget per trial, s
+    planning_check_budget: 20000  # collision checks the joint paths of one trial may spend
     max_trials: 0                 # motion-planning trials per call (0 = every candidate)
     seed: 0                       # OMPL seed
     speed_fraction: 0.5           # fraction of the joint speed limits planned motions are timed at

@@ -17,9 +17,9 @@ trial]; every other candidate tried is one motion-planning trial:
    stuck at the object. Collisions are not checked here: the executor's lift ignores what the
    hand touches, and moving straight up cannot push into the table or the objects below;
 4. a joint path from the start to that pre-grasp (straight segment first, else RRTConnect sharing
-   the trial's planning_time_limit_s) [ours: keeping the collision model's transit clearance, 5 mm,
+   the trial's planning_check_budget of collision checks) [ours: keeping the collision model's transit clearance, 5 mm,
    from the objects it does not already come that close to at the pre-grasp; when no such path is
-   found within the time, one that only avoids contact].
+   found within the budget, one that only avoids contact].
 The first candidate passing all four is the result. Units: metres, radians, seconds.
 """
 
@@ -34,8 +34,10 @@ import numpy as np
 from od_grasp_planner.collision_model import STATIC_NAMES, CollisionModel
 from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
 from od_grasp_planner.motion_planning import (
+    DEFAULT_CHECK_BUDGET,
     DEFAULT_RESOLUTION_RAD,
     CartesianPath,
+    CheckBudget,
     MotionPlan,
     plan_cartesian_line,
     plan_joint_path,
@@ -55,7 +57,9 @@ class ConfigurationParams:
     """Settings of grasp configuration planning.
 
     Attributes:
-        planning_time_limit_s: RRTConnect budget per trial (the reference: MoveIt, 1 s).
+        planning_check_budget: collision checks the joint paths of one trial may spend
+            (motion_planning.CheckBudget; the reference gave MoveIt 1 s per trial: 20 000 checks
+            is about 1 s of RRTConnect here, counted so that a plan does not depend on the load).
         approach_min_fraction: least feasible share of the straight approach (reference: 0.7).
         seed: OMPL seed; trial k uses seed + k, so runs repeat exactly.
         max_trials: stop after this many trials in one call (0 = try every candidate).
@@ -70,7 +74,7 @@ class ConfigurationParams:
         lift_min_fraction: least feasible share of that lift (the executor gives up below 0.5).
     """
 
-    planning_time_limit_s: float = 1.0
+    planning_check_budget: int = DEFAULT_CHECK_BUDGET
     approach_min_fraction: float = 0.7
     seed: int = 0
     max_trials: int = 0
@@ -118,7 +122,7 @@ def _try_candidate(
 ) -> tuple[np.ndarray | None, CartesianPath | None, MotionPlan | None, ErrorCode, str]:
     """One trial from the pre-grasp's IK ``solutions`` (k >= 1, 6): (q_pregrasp, approach, path,
     NONE, "") on success, else (None, None, None, the last solution's code, reason)."""
-    t0 = time.perf_counter()
+    budget = CheckBudget(params.planning_check_budget)
     is_valid_fn = model.validity_fn(_opening(candidate, params))
     pregrasp = candidate.world_from_pregrasp
     reasons = []
@@ -142,12 +146,11 @@ def _try_candidate(
                 reasons.append(f"lift {lift.fraction:.0%} feasible ({lift.reason})")
                 code = ErrorCode.MOTION_BLOCKED
                 continue
-        remaining = params.planning_time_limit_s - (time.perf_counter() - t0)
-        if remaining <= 0:
-            reasons.append("trial time limit reached")
+        if budget.exhausted:
+            reasons.append(f"trial budget of {budget.limit} collision checks spent")
             code = ErrorCode.NO_PATH
             break
-        motion = _transit(start_q, q_pre, model, _opening(candidate, params), (), remaining, seed, params)
+        motion = _transit(start_q, q_pre, model, _opening(candidate, params), (), budget, seed, params)
         if motion.success:
             return q_pre, approach, motion, ErrorCode.NONE, ""
         reasons.append(f"no path to the pre-grasp ({motion.reason})")
@@ -158,17 +161,16 @@ def _try_candidate(
 
 def _transit(
     q_from: np.ndarray, q_to: np.ndarray, model: CollisionModel, opening_m: float, ignore: tuple[str, ...],
-    time_limit_s: float, seed: int, params: ConfigurationParams,
+    budget: CheckBudget, seed: int, params: ConfigurationParams,
 ) -> MotionPlan:
     """Joint path keeping the model's transit clearance (CollisionModel.transit_validity_fn); when
-    none is found and time is left, a path that only avoids contact (the reason says so)."""
-    t0 = time.perf_counter()
+    none is found and checks are left in ``budget``, a path that only avoids contact (the reason
+    says so)."""
     fn, _exempt = model.transit_validity_fn(q_from, q_to, opening_m, ignore)
-    plan = plan_joint_path(q_from, q_to, fn, time_limit_s, seed, params.resolution_rad)
-    remaining = time_limit_s - (time.perf_counter() - t0)
-    if plan.success or model.transit_clearance_m <= 0 or remaining <= 0:
+    plan = plan_joint_path(q_from, q_to, fn, budget, seed, params.resolution_rad)
+    if plan.success or model.transit_clearance_m <= 0 or budget.exhausted:
         return plan
-    exact = plan_joint_path(q_from, q_to, model.validity_fn(opening_m, ignore), remaining, seed, params.resolution_rad)
+    exact = plan_joint_path(q_from, q_to, model.validity_fn(opening_m, ignore), budget, seed, params.resolution_rad)
     if exact.success:
         return MotionPlan(True, exact.path, f"{exact.reason}, touching-only check (no path keeps "
                           f"{1000 * model.transit_clearance_m:.0f} mm: {plan.reason})", exact.planning_time_s)
@@ -325,8 +327,8 @@ def plan_to_joints(
     report = collision_model.check(q_from, opening_m, ignore)
     env = set(collision_model.environment_names) - set(STATIC_NAMES)
     touching = tuple(sorted({b for _a, b in report.pairs if b in env}))
-    plan = _transit(q_from, q_goal, collision_model, opening_m, ignore + touching, params.planning_time_limit_s,
-                    params.seed, params)
+    plan = _transit(q_from, q_goal, collision_model, opening_m, ignore + touching,
+                    CheckBudget(params.planning_check_budget), params.seed, params)
     if touching:
         return MotionPlan(plan.success, plan.path, f"{plan.reason} (start touches {', '.join(touching)}: ignored)",
                           plan.planning_time_s)

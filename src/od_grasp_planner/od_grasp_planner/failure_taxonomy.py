@@ -45,7 +45,7 @@ from od_grasp_planner.configuration_planning import ConfigurationParams
 from od_grasp_planner.grasp_database import GraspDatabase, denser_params, gripper_boxes_batch
 from od_grasp_planner.grasp_stability import gripper_overlaps_object
 from od_grasp_planner.kinematics import forward_kinematics, inverse_kinematics
-from od_grasp_planner.motion_planning import plan_cartesian_line, plan_joint_path
+from od_grasp_planner.motion_planning import CheckBudget, plan_cartesian_line, plan_joint_path
 from od_grasp_planner.obstruction_analysis import analyse_obstruction
 from od_grasp_planner.pipeline import PlannerContext
 from od_grasp_planner.plan_types import GraspCandidate
@@ -155,7 +155,7 @@ def trial_step(candidate: GraspCandidate, start_q: np.ndarray, context: PlannerC
             continue
         if not plan_path:
             return "path"
-        path = plan_joint_path(start_q, q_pre, valid, cfg.planning_time_limit_s, seed, cfg.resolution_rad)
+        path = plan_joint_path(start_q, q_pre, valid, CheckBudget(cfg.planning_check_budget), seed, cfg.resolution_rad)
         if path.success:
             return "feasible"
         best = 4

@@ -10,6 +10,14 @@
   planning time, checking only the answer costs a few ms). A path that fails the fine check is
   planned again once with the fine spacing. The OMPL RNG is seeded with ``seed + 1`` (OMPL refuses
   seed 0).
+- Budget: a search ends after a number of collision checks (``CheckBudget``: every call of the
+  validity function, the direct segment's and the final re-check's included), never after a
+  wall-clock time. With the seed this makes a plan a function of its inputs alone: the same
+  request gives the same path, and the same success or failure, on a loaded machine or a quiet
+  one, in the benchmark or in the node. A check costs 30-60 us here (56 us measured with the
+  machine shared), so the default of 20 000 checks is the paper's 1 s per trial on a quiet machine;
+  on 12 published 4-object scenes (OD and GR, 61 searches) every solved search used at most 5 824
+  (median 1 471), so only a search with no path spends it all.
 - plan_cartesian_line: tip poses every ``step_m`` metres on the line (slerp for the rotation), IK
   solution closest to the previous configuration, rejected when any joint jumps more than
   ``max_joint_jump_rad``; every joint segment is collision-checked at ``resolution_rad``;
@@ -41,7 +49,38 @@ DEFAULT_RANGE_RAD = 1.0
 # against its limit) is clipped onto it instead of refused.
 LIMIT_SNAP_RAD = 0.02
 
+# Collision checks one motion-planning trial may spend (see CheckBudget).
+DEFAULT_CHECK_BUDGET = 20_000
+
 ValidityFn = Callable[[np.ndarray], bool]
+
+
+class CheckBudget:
+    """A count of collision checks (validity-function calls) that planning may spend.
+
+    One budget can be shared by several searches (a trial's path to the pre-grasp and its
+    touching-only fallback); ``counting(fn)`` wraps a validity function so every call is spent.
+    """
+
+    def __init__(self, limit: int) -> None:
+        if int(limit) < 1:
+            raise ValueError(f"a check budget must be at least 1 check, got {limit!r}")
+        self.limit = int(limit)
+        self.used = 0
+
+    @property
+    def exhausted(self) -> bool:
+        """True once ``used`` has reached ``limit``."""
+        return self.used >= self.limit
+
+    def counting(self, fn: ValidityFn) -> ValidityFn:
+        """``fn`` with every call counted against this budget."""
+
+        def counted(q: np.ndarray) -> bool:
+            self.used += 1
+            return fn(q)
+
+        return counted
 
 
 @dataclass(frozen=True)
@@ -114,11 +153,12 @@ def _ompl_path(
     start: np.ndarray,
     goal: np.ndarray,
     is_valid_fn: ValidityFn,
-    time_limit_s: float,
+    budget: CheckBudget,
     seed: int,
     resolution_rad: float,
     range_rad: float,
 ) -> tuple[np.ndarray | None, str]:
+    """RRTConnect until a solution or ``budget`` is spent (``is_valid_fn`` already counts)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -145,9 +185,9 @@ def _ompl_path(
     planner.setRange(float(range_rad))
     planner.setProblemDefinition(pdef)
     planner.setup()
-    status = planner.solve(float(time_limit_s))
+    status = planner.solve(ob.PlannerTerminationCondition(lambda: budget.exhausted))
     if not pdef.hasExactSolution():
-        return None, f"RRTConnect found no path within {time_limit_s:.2f} s ({status.asString()})"
+        return None, f"RRTConnect found no path within {budget.limit} collision checks ({status.asString()})"
     path = pdef.getSolutionPath()
     simplifier = og.PathSimplifier(si)
     simplifier.ropeShortcutPath(path)
@@ -162,7 +202,7 @@ def plan_joint_path(
     q_start: np.ndarray,
     q_goal: np.ndarray,
     is_valid_fn: ValidityFn,
-    time_limit_s: float = 1.0,
+    budget: CheckBudget | None = None,
     seed: int = 0,
     resolution_rad: float = DEFAULT_RESOLUTION_RAD,
     try_direct: bool = True,
@@ -173,7 +213,9 @@ def plan_joint_path(
 
     Args:
         is_valid_fn: q (6,) -> True when collision free.
-        time_limit_s: RRTConnect time budget, seconds.
+        budget: collision checks this plan may spend (shared with the caller's other searches;
+            a fresh ``CheckBudget(DEFAULT_CHECK_BUDGET)`` when None). The direct segment and the
+            final re-check are counted but never cut short; only the RRTConnect search stops.
         seed: OMPL RNG seed (same seed, same inputs -> same path).
         resolution_rad: collision-check spacing along motions while searching, radians.
         try_direct: first check the straight joint-space segment.
@@ -185,6 +227,8 @@ def plan_joint_path(
     """
     t0 = time.perf_counter()
     start, goal = _joint_vector(q_start, "q_start"), _joint_vector(q_goal, "q_goal")
+    budget = budget if budget is not None else CheckBudget(DEFAULT_CHECK_BUDGET)
+    is_valid_fn = budget.counting(is_valid_fn)
 
     def fail(reason: str) -> MotionPlan:
         return MotionPlan(False, np.zeros((0, 6)), reason, time.perf_counter() - t0)
@@ -203,10 +247,9 @@ def plan_joint_path(
         return MotionPlan(True, direct, "direct joint-space segment", time.perf_counter() - t0)
     note = ""
     for search_resolution in dict.fromkeys((resolution_rad, fine)):
-        remaining = time_limit_s - (time.perf_counter() - t0)
-        if remaining <= 0:
-            return fail(f"planning time limit of {time_limit_s:.2f} s reached{note}")
-        path, reason = _ompl_path(start, goal, is_valid_fn, remaining, seed, search_resolution, range_rad)
+        if budget.exhausted:
+            return fail(f"planning budget of {budget.limit} collision checks spent{note}")
+        path, reason = _ompl_path(start, goal, is_valid_fn, budget, seed, search_resolution, range_rad)
         if path is None:
             return fail(reason + note)
         path[0], path[-1] = start, goal

@@ -21,6 +21,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from od_grasp_planner.configuration_planning import ConfigurationParams
 from od_grasp_planner.fall_prediction import load_fall_predictor
 from od_grasp_planner.fall_screening import FallScreen
 from od_grasp_planner.outcomes import ErrorCode, InvalidInput
@@ -50,7 +51,9 @@ PARAMS = (
     ParamSpec("input_wait_s", 1.0, "how long a plan request waits for the first objects / joint-state message "
               "when none has arrived yet (e.g. right after start-up, before discovery), s", (0.0, 60.0)),
     ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
-    ParamSpec("planning_time_limit_s", 1.0, "RRTConnect budget per motion-planning trial, s", (0.01, 60.0)),
+    ParamSpec("planning_check_budget", ConfigurationParams().planning_check_budget, "collision checks the "
+              "joint paths of one motion-planning trial may spend (counted, not timed: plans repeat under load)",
+              (100, 10_000_000)),
     ParamSpec("max_trials", 0, "motion-planning trials per call (0 = every candidate)", (0, 100000)),
     ParamSpec("seed", 0, "OMPL seed (trial k uses seed + k)", (0, 2**31 - 1)),
     ParamSpec("speed_fraction", 0.5, "fraction of the joint speed limits planned motions are timed at", (0.05, 1.0)),
@@ -158,7 +161,7 @@ class PlannerNode(Node):
     def _apply_params(self) -> None:
         p = self.params
         self.planner.params = planner_params(
-            p.order_time_limit_s, planning_time_limit_s=p.planning_time_limit_s, seed=p.seed, max_trials=p.max_trials,
+            p.order_time_limit_s, planning_check_budget=p.planning_check_budget, seed=p.seed, max_trials=p.max_trials,
             speed_fraction=p.speed_fraction, carry_speed_fraction=p.carry_speed_fraction)
         self.planner.params = replace(self.planner.params, predict_falls=p.predict_falls)
 
