@@ -157,3 +157,31 @@ def test_published_scenes_give_candidates_for_every_object(catalogue, database):
         names = {c.object_name for c in cands}
         assert names == set(scene.names), (path.name, set(scene.names) - names)
         assert all(np.isfinite(c.score) for c in cands)
+
+
+def test_closing_region_bounding_spheres_skip_only_rows_the_exact_test_clears(catalogue, database):
+    # closing_region_blocked tests only rows near an obstacle; the exact test on every row gives
+    # the same answer (published-like clutter: two cans and a box a few cm apart).
+    from od_grasp_planner.candidates import CLOSING_REGION_MARGIN_M, _obstacles, closing_region_blocked
+    from od_grasp_planner.grasp_stability import gripper_overlaps_object
+    from od_grasp_planner.robot_description import FINGER_WIDTH_M, FINGERTIP_AHEAD_M
+    from od_grasp_planner.transforms import invert_transform
+
+    scene = Scene([SceneObject("leshi", np.array([0.60, 0.00, 0.123, 0, 0, 0, 1])),
+                   SceneObject("weiquan", np.array([0.66, 0.06, 0.06, 0, 0, 0, 1])),
+                   SceneObject("mofang", np.array([0.60, -0.09, 0.05, 0, 0, 0, 1]))])
+    candidates = select_candidates(scene, catalogue, database)
+    for name in scene.names:
+        rows = [c for c in candidates if c.object_name == name]
+        grasps = np.stack([c.world_from_grasp for c in rows])
+        opening = np.array([c.opening_m for c in rows])
+        others = [(shape, half, t) for other, shape, half, t in _obstacles(scene, catalogue) if other != name]
+        half = np.stack([np.full(len(rows), FINGERTIP_AHEAD_M), opening / 2.0,
+                         np.full(len(rows), FINGER_WIDTH_M / 2.0)], 1) + CLOSING_REGION_MARGIN_M
+        exact = np.zeros(len(rows), dtype=bool)
+        for shape, half_extents, world_from_obstacle in others:
+            obstacle_from_grasp = invert_transform(world_from_obstacle) @ grasps
+            exact |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
+                                             obstacle_from_grasp[:, :3, :3], half)
+        np.testing.assert_array_equal(closing_region_blocked(grasps, opening, others), exact)
+        assert 0 < exact.sum() < len(rows)  # some rows blocked, some clear: the test can fail

@@ -141,3 +141,23 @@ def test_transits_keep_a_clearance_except_from_objects_already_that_close_at_the
     assert touching_only.transit_validity_fn(HOME_JOINTS, away)[0](near)
     with pytest.raises(ValueError, match="transit_clearance_m"):
         CollisionModel(m.catalogue, transit_clearance_m=0.2)
+
+
+def test_batched_path_checks_decide_every_state_as_one_by_one_checks(model, catalogue):
+    # validity_fn(...).first_invalid batches the forward kinematics of long paths; the first
+    # invalid state must be the one the one-by-one check finds, for plain and transit checks,
+    # below and above the batching threshold.
+    model.set_scene(Scene([SceneObject("leshi", np.array([0.6, 0.1, 0.123, 0, 0, 0, 1])),
+                           SceneObject("mofang", np.array([0.55, -0.1, 0.05, 0, 0, 0, 1]))]))
+    rng = np.random.default_rng(9)
+    qs = rng.uniform([-1.5, -1.0, -1.0, -2.0, -2.0, -3.0], [1.5, 1.5, 1.2, 2.0, 2.0, 3.0], (400, 6))
+    plain = model.validity_fn(0.08)
+    transit, _ = model.transit_validity_fn(HOME_JOINTS, DROP_JOINTS, 0.08)
+    for fn in (plain, transit):
+        one_by_one = np.array([fn(q) for q in qs])
+        assert 0 < one_by_one.sum() < len(qs)
+        for start, length in ((0, 3), (0, 400), (17, 60), (100, 7), (200, 8)):
+            window = one_by_one[start:start + length]
+            expected = -1 if window.all() else int(np.argmin(window))
+            assert fn.first_invalid(qs[start:start + length]) == expected
+        assert fn.first_invalid(qs[one_by_one]) == -1

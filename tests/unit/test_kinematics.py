@@ -39,8 +39,8 @@ def test_chain_follows_joint_origins_and_axes():
 def test_single_and_vectorised_forms_agree():
     qs = _random_joints(50, seed=3)
     many = link_transforms_many(qs)
-    for q, frames in zip(qs, many, strict=True):
-        np.testing.assert_allclose(link_transforms(q), frames, atol=1e-12)
+    for q, frames in zip(qs, many, strict=True):  # bit for bit: batched collision checks rely on it
+        np.testing.assert_array_equal(link_transforms(q), frames)
     np.testing.assert_allclose(forward_kinematics(qs)[7], forward_kinematics(qs[7]), atol=1e-12)
 
 

@@ -165,3 +165,9 @@ def test_cartesian_line_stays_on_the_branch_and_stops_at_an_obstacle():
     line = plan_cartesian_line(q0, start, end, blocked.validity_fn(), step_m=0.005)
     assert not line.success and line.fraction == pytest.approx(0.5)
     assert "collision" in line.reason
+    # the batched check of the whole line (validity_fn's first_invalid) stops where checking
+    # segment by segment does: the same path, fraction and reason from a plain function
+    fn = blocked.validity_fn()
+    plain = plan_cartesian_line(q0, start, end, lambda q: fn(q), step_m=0.005)
+    np.testing.assert_array_equal(plain.path, line.path)
+    assert (plain.fraction, plain.reason) == (line.fraction, line.reason)

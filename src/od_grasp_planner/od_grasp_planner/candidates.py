@@ -220,10 +220,19 @@ def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, ob
         return blocked
     half = np.stack([np.full(k, FINGERTIP_AHEAD_M), np.asarray(opening) / 2.0, np.full(k, FINGER_WIDTH_M / 2.0)], 1)
     half = half + CLOSING_REGION_MARGIN_M
+    # Bounding spheres first: a region (centred on the tip) whose centre is farther from the
+    # obstacle's centre than the two half-diagonals cannot overlap it, so only the near rows
+    # get the exact (costly: ~0.1 ms a row for a cylinder) test; the result is the same.
+    centres = world_from_grasp[:, :3, 3]
+    region_radius = np.linalg.norm(half, axis=1)
     for shape, half_extents, world_from_obstacle in obstacles:
-        obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp
-        blocked |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
-                                           obstacle_from_grasp[:, :3, :3], half)
+        reach = region_radius + float(np.linalg.norm(half_extents)) + 1e-9
+        near = np.flatnonzero(np.linalg.norm(centres - world_from_obstacle[:3, 3], axis=1) <= reach)
+        if len(near) == 0:
+            continue
+        obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp[near]
+        blocked[near] |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
+                                                 obstacle_from_grasp[:, :3, :3], half[near])
     return blocked
 
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import fcl
 import numpy as np
 
-from od_grasp_planner.kinematics import flange_from_tip, link_transforms
+from od_grasp_planner.kinematics import flange_from_tip, link_transforms, link_transforms_many
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.robot_description import LINK_BOXES, LINK_NAMES, MAX_OPENING_M, TOOL_OFFSET_M, gripper_boxes
 from od_grasp_planner.scene_files import Scene
@@ -45,6 +45,9 @@ FLOOR_CENTRE_M = (0.0, 0.0, -0.051)
 FLOOR_SIZE_M = (4.0, 4.0, 0.10)
 FLOOR_NAME = "floor"
 STATIC_NAMES = (TABLE_NAME, FLOOR_NAME)
+# Paths at least this long are checked with one batched forward kinematics (link_transforms_many
+# costs about 70 us + 2.5 us a state against 11 us a state one by one).
+BATCH_MIN_STATES = 8
 GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
 ATTACHED = "attached"  # group name standing for the carried object, if any
 ATTACHED_PREFIX = "attached:"
@@ -272,12 +275,13 @@ class CollisionModel:
         """Move every robot body to configuration ``q``; returns (B, 4, 4) world_from_body."""
         self._set_opening(opening_m)
         world_from_body = link_transforms(q)[self._link_index] @ self._link_from_body
-        rotations = world_from_body[:, :3, :3].copy()
-        translations = world_from_body[:, :3, 3].copy()
+        self._set_poses(world_from_body[:, :3, :3].copy(), world_from_body[:, :3, 3].copy())
+        return world_from_body
+
+    def _set_poses(self, rotations: np.ndarray, translations: np.ndarray) -> None:
         for k, obj in self._moving:
             obj.setRotation(rotations[k])
             obj.setTranslation(translations[k])
-        return world_from_body
 
     def is_valid(self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
         """True when the robot at ``q`` (6,) radians with the given finger opening (metres) touches
@@ -286,6 +290,10 @@ class CollisionModel:
 
     def _valid_against(self, q: np.ndarray, opening_m: float, managers) -> bool:
         self._place(q, opening_m)
+        return self._placed_valid(managers)
+
+    def _placed_valid(self, managers) -> bool:
+        """The check of _valid_against for bodies already placed."""
         self._robot_manager.update()
         for manager in managers:
             data = fcl.CollisionData()
@@ -307,19 +315,41 @@ class CollisionModel:
 
     def first_invalid(self, qs: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> int:
         """Index of the first configuration of ``qs`` (N, 6) in collision, or -1 when all are valid."""
-        ignore = tuple(ignore)
-        for k, q in enumerate(np.asarray(qs, dtype=float).reshape(-1, 6)):
-            if not self.is_valid(q, opening_m, ignore):
+        return self._first_invalid_against(qs, opening_m, (self._env_manager(tuple(ignore)),))
+
+    def _first_invalid_against(self, qs: np.ndarray, opening_m: float, managers) -> int:
+        """The states in order, as _valid_against one by one would decide them (the same poses bit
+        for bit: link_transforms_many), with the forward kinematics of a long path in one batch."""
+        qs = np.asarray(qs, dtype=float).reshape(-1, 6)
+        if len(qs) < BATCH_MIN_STATES:
+            for k, q in enumerate(qs):
+                if not self._valid_against(q, opening_m, managers):
+                    return k
+            return -1
+        self._set_opening(opening_m)
+        world_from_body = link_transforms_many(qs)[:, self._link_index] @ self._link_from_body
+        rotations = world_from_body[..., :3, :3].copy()
+        translations = world_from_body[..., :3, 3].copy()
+        for k in range(len(qs)):
+            self._set_poses(rotations[k], translations[k])
+            if not self._placed_valid(managers):
                 return k
         return -1
 
     def validity_fn(self, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> Callable[[np.ndarray], bool]:
-        """A ``q -> bool`` closure for planners, bound to one opening and ignore set."""
+        """A ``q -> bool`` closure for planners, bound to one opening and ignore set; its
+        ``first_invalid(qs)`` attribute checks a whole path (motion_planning.path_is_valid)."""
         ignore = tuple(ignore)
+        return self._bound_fn(opening_m, lambda: (self._env_manager(ignore),))
+
+    def _bound_fn(self, opening_m: float, managers: Callable[[], tuple]) -> Callable[[np.ndarray], bool]:
+        """``managers()`` gives the environment managers at call time (after a set_scene or an
+        attach, the current ones)."""
 
         def is_valid_fn(q: np.ndarray) -> bool:
-            return self.is_valid(q, opening_m, ignore)
+            return self._valid_against(q, opening_m, managers())
 
+        is_valid_fn.first_invalid = lambda qs: self._first_invalid_against(qs, opening_m, managers())
         return is_valid_fn
 
     def objects_near(
@@ -350,11 +380,7 @@ class CollisionModel:
                               | set(self.objects_near(q_goal, opening_m, c, ignore))))
         kept = tuple(n for n in self._clear_env if n not in exempt and n not in ignore)
         managers = (self._env_manager(ignore + kept), self._env_manager(ignore + exempt, grown=True))
-
-        def is_valid_fn(q: np.ndarray) -> bool:
-            return self._valid_against(q, opening_m, managers)
-
-        return is_valid_fn, exempt
+        return self._bound_fn(opening_m, lambda: managers), exempt
 
     def check(
         self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = (), padding_m: float = 0.0

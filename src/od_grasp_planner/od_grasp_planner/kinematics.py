@@ -45,47 +45,11 @@ _LOW = (JOINT_LOWER - LIMIT_TOLERANCE_RAD).tolist()
 _HIGH = (JOINT_UPPER + LIMIT_TOLERANCE_RAD).tolist()
 
 
-def _axis_rotations(angles: np.ndarray, axis: int) -> np.ndarray:
-    """(N, 3, 3) rotations by ``angles`` (N,) about coordinate axis 0, 1 or 2."""
-    c, s = np.cos(angles), np.sin(angles)
-    r = np.zeros((angles.shape[0], 3, 3))
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    r[:, axis, axis] = 1.0
-    r[:, i, i] = c
-    r[:, j, j] = c
-    r[:, i, j] = -s
-    r[:, j, i] = s
-    return r
-
-
 def _as_joint_batch(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if q.ndim not in (1, 2) or q.shape[-1] != 6 or not np.all(np.isfinite(q)):
         raise ValueError(f"joint values must be finite with shape (6,) or (N, 6), got shape {q.shape}")
     return q.reshape(-1, 6)
-
-
-def link_transforms_many(q: np.ndarray) -> np.ndarray:
-    """world_from_link for base_link .. link_6 at many configurations.
-
-    Args:
-        q: (N, 6) joint angles, radians.
-    Returns:
-        (N, 7, 4, 4) homogeneous transforms, metres, world (= robot base) frame.
-    """
-    qs = _as_joint_batch(q)
-    n = qs.shape[0]
-    out = np.zeros((n, 7, 4, 4))
-    out[:, :, 3, 3] = 1.0
-    rot = np.broadcast_to(np.eye(3), (n, 3, 3))
-    pos = np.zeros((n, 3))
-    out[:, 0, :3, :3] = rot
-    for i in range(6):
-        pos = pos + rot @ JOINT_ORIGINS[i]
-        rot = rot @ _axis_rotations(qs[:, i], _AXIS_INDEX[i])
-        out[:, i + 1, :3, :3] = rot
-        out[:, i + 1, :3, 3] = pos
-    return out
 
 
 _ORIGINS_LIST = JOINT_ORIGINS.tolist()
@@ -95,8 +59,8 @@ _OTHER_AXES = ((1, 2), (2, 0), (0, 1))  # R @ Rot_axis(t): col_i <- c col_i + s 
 def link_transforms(q: np.ndarray) -> np.ndarray:
     """(7, 4, 4) world_from_link for base_link .. link_6 at joint angles ``q`` (6,), radians.
 
-    Same chain as link_transforms_many, composed column-wise on Python floats for one
-    configuration (several times faster than small-array numpy on this hot path).
+    Composed column-wise on Python floats for one configuration (several times faster than
+    small-array numpy on this hot path); link_transforms_many does the same for many.
     """
     values = np.asarray(q, dtype=float).tolist()
     if len(values) != 6 or not all(isinstance(v, float) and math.isfinite(v) for v in values):
@@ -117,6 +81,43 @@ def link_transforms(q: np.ndarray) -> np.ndarray:
         a, b, d = cols
         flat += [a[0], b[0], d[0], pos[0], a[1], b[1], d[1], pos[1], a[2], b[2], d[2], pos[2], 0.0, 0.0, 0.0, 1.0]
     return np.array(flat).reshape(7, 4, 4)
+
+
+def link_transforms_many(q: np.ndarray) -> np.ndarray:
+    """world_from_link for base_link .. link_6 at many configurations.
+
+    The same float operations, in the same order, as link_transforms on each row (cosines and
+    sines from ``math``), so row k equals ``link_transforms(q[k])`` bit for bit: a batched
+    collision check of a path decides exactly as checking its states one by one.
+
+    Args:
+        q: (N, 6) joint angles, radians.
+    Returns:
+        (N, 7, 4, 4) homogeneous transforms, metres, world (= robot base) frame.
+    """
+    qs = _as_joint_batch(q)
+    n = qs.shape[0]
+    rows = qs.tolist()
+    cos = np.array([[math.cos(v) for v in row] for row in rows]).reshape(n, 6)
+    sin = np.array([[math.sin(v) for v in row] for row in rows]).reshape(n, 6)
+    rot = np.zeros((n, 3, 3))  # rot[:, :, c] is column c of the rotation
+    rot[:, 0, 0] = rot[:, 1, 1] = rot[:, 2, 2] = 1.0
+    pos = np.zeros((n, 3))
+    out = np.zeros((n, 7, 4, 4))
+    out[:, :, 3, 3] = 1.0
+    out[:, 0, :3, :3] = rot
+    for k in range(6):
+        o0, o1, o2 = _ORIGINS_LIST[k]
+        pos = pos + rot[:, :, 0] * o0 + rot[:, :, 1] * o1 + rot[:, :, 2] * o2
+        c, s = cos[:, k, None], sin[:, k, None]
+        i, j = _OTHER_AXES[_AXIS_INDEX[k]]
+        ci, cj = rot[:, :, i], rot[:, :, j]
+        rot = rot.copy()
+        rot[:, :, i] = c * ci + s * cj
+        rot[:, :, j] = c * cj - s * ci
+        out[:, k + 1, :3, :3] = rot
+        out[:, k + 1, :3, 3] = pos
+    return out
 
 
 def flange_from_tip(tool_offset_m: float = TOOL_OFFSET_M) -> np.ndarray:

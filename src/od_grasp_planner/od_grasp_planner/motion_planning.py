@@ -30,6 +30,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -80,6 +81,15 @@ class CheckBudget:
             self.used += 1
             return fn(q)
 
+        many = getattr(fn, "first_invalid", None)
+        if many is not None:
+
+            def counted_many(states: np.ndarray) -> int:
+                k = int(many(states))
+                self.used += len(states) if k < 0 else k + 1  # what one-by-one checks would spend
+                return k
+
+            counted.first_invalid = counted_many
         return counted
 
 
@@ -137,9 +147,22 @@ def interpolate_joint_path(path: np.ndarray, max_step_rad: float = DEFAULT_RESOL
     return np.vstack([dense, p[-1:]])
 
 
+def first_invalid_state(states: np.ndarray, is_valid_fn: ValidityFn) -> int:
+    """Index of the first of ``states`` (N, 6) that fails ``is_valid_fn``, or -1: one by one, or
+    through the function's ``first_invalid(states)`` when it has one (CollisionModel's validity
+    functions batch the forward kinematics; the answer is the same)."""
+    many = getattr(is_valid_fn, "first_invalid", None)
+    if many is not None:
+        return int(many(states))
+    for k, q in enumerate(states):
+        if not is_valid_fn(q):
+            return k
+    return -1
+
+
 def path_is_valid(path: np.ndarray, is_valid_fn: ValidityFn, resolution_rad: float = DEFAULT_RESOLUTION_RAD) -> bool:
     """True when every state of the path interpolated at ``resolution_rad`` passes ``is_valid_fn``."""
-    return all(is_valid_fn(q) for q in interpolate_joint_path(path, resolution_rad))
+    return first_invalid_state(interpolate_joint_path(path, resolution_rad), is_valid_fn) < 0
 
 
 def _snap_to_limits(q: np.ndarray) -> np.ndarray | None:
@@ -301,7 +324,7 @@ def plan_cartesian_line(
     qa, qb = matrix_to_quaternion(a[:3, :3]), matrix_to_quaternion(b[:3, :3])
     path = [q_prev]
     reason = ""
-    for k in range(1, n + 1):
+    for k in range(1, n + 1):  # the IK chain first, as far as it goes
         s = k / n
         pose = np.eye(4)
         pose[:3, :3] = quaternion_to_matrix(_slerp(qa, qb, s))
@@ -314,10 +337,23 @@ def plan_cartesian_line(
         if np.abs(q - q_prev).max() > max_joint_jump_rad:
             reason = f"joint jump of {np.abs(q - q_prev).max():.2f} rad at {s * length:.3f} m (IK branch change)"
             break
-        if not path_is_valid(np.stack([q_prev, q]), is_valid_fn, resolution_rad):
-            reason = f"collision at {s * length:.3f} m along the line"
-            break
         path.append(q)
         q_prev = q
+    blocked = _first_blocked_segment(path, is_valid_fn, resolution_rad)
+    if blocked >= 0:  # then the states of its segments, in order: the line stops at the first collision
+        path = path[: blocked + 1]
+        reason = f"collision at {(blocked + 1) / n * length:.3f} m along the line"
     fraction = (len(path) - 1) / n
     return CartesianPath(np.array(path), float(fraction), reason)
+
+
+def _first_blocked_segment(path: list[np.ndarray], is_valid_fn: ValidityFn, resolution_rad: float) -> int:
+    """Index k of the first segment path[k] -> path[k + 1] with a state (every ``resolution_rad``)
+    in collision, or -1; each segment interpolated on its own, as checking them one by one would."""
+    if len(path) < 2:
+        return -1
+    segments = [interpolate_joint_path(np.stack([p, q]), resolution_rad) for p, q in pairwise(path)]
+    first = first_invalid_state(np.concatenate(segments), is_valid_fn)
+    if first < 0:
+        return -1
+    return int(np.searchsorted(np.cumsum([len(seg) for seg in segments]), first, side="right"))
