@@ -52,13 +52,30 @@ def _open_shm_files() -> set[str]:
     return in_use
 
 
+def _shm_family(name: str) -> str:
+    """The Fast DDS object a /dev/shm file belongs to: 'fastrtps_port7021' for the port's segment,
+    its lock files ('_el', '_sl') and its mutex ('sem.fastrtps_port7021_mutex')."""
+    name = name.removeprefix("sem.")
+    for suffix in ("_mutex", "_el", "_sl"):
+        name = name.removesuffix(suffix)
+    return name
+
+
 def remove_stale_shm_files() -> list[str]:
-    """Delete Fast DDS shared-memory files that no live process holds open; return their names."""
+    """Delete Fast DDS shared-memory files of objects that no live process holds; return their names.
+
+    A file counts as held when any file of its object (``_shm_family``) is open or mapped by a
+    live process: a port's named mutex is opened only while a message is pushed, so alone it
+    looks free even when its port is alive, and deleting it makes every later writer fail to
+    open the port ("RTPS_TRANSPORT_SHM ... open_and_lock_file failed"): the port's owner, e.g. a
+    client started before this bring-up, then never gets its service replies.
+    """
     in_use = _open_shm_files()
+    held = {_shm_family(Path(path).name) for path in in_use}
     removed = []
     for pattern in SHM_PATTERNS:
         for path in SHM_DIR.glob(pattern):
-            if str(path) in in_use:
+            if str(path) in in_use or _shm_family(path.name) in held:
                 continue
             try:
                 path.unlink()
