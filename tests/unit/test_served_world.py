@@ -1,0 +1,64 @@
+"""The world sim_node serves (served_world.ServedWorld), without ROS: resets, one motion at a time,
+cancel stopping a motion where the arm is."""
+
+import threading
+
+import numpy as np
+
+from od_grasp_planner import robot_description as rd
+from od_grasp_planner.outcomes import RobotCode
+from od_grasp_planner.scene_files import Scene, SceneObject
+from od_grasp_planner.trajectory import Trajectory
+from od_grasp_sim.reset_requests import ResetPlan
+from od_grasp_sim.served_world import MotionCancelled, ServedWorld
+
+
+def _clock():
+    return object()  # a distinct stamp per call
+
+
+def test_a_reset_gives_a_fresh_settled_world_and_a_drop_replays_its_seed(catalogue):
+    served = ServedWorld(catalogue, seed=0)
+    try:
+        first = served.world
+        scene = Scene([SceneObject("leshi", np.array([0.65, 0.0, 0.06, 0.0, 0.0, 0.0, 1.0]))])
+        settled = served.apply_reset(ResetPlan(0, 0, scene), world_seed=0)
+        assert served.world is not first and settled.names == ["leshi"]
+        a = served.apply_reset(ResetPlan(3, 5, None), world_seed=0)
+        b = served.apply_reset(ResetPlan(3, 5, None), world_seed=0)
+        assert a.names == b.names and np.allclose([o.pose for o in a.objects], [o.pose for o in b.objects])
+        assert np.allclose(served.arm_positions, rd.HOME_JOINTS) and served.gripper_width_m > 0.1
+    finally:
+        served.close()
+
+
+def test_a_second_motion_is_refused_busy_and_a_cancel_stops_the_arm(catalogue):
+    served = ServedWorld(catalogue, seed=0)
+    try:
+        served.motion_lock.acquire()
+        out, code, _, finished = served.run_motion(lambda: 1, lambda: None, 1e6, _clock)
+        assert (out, code) == (None, RobotCode.BUSY) and finished is not None
+        served.motion_lock.release()
+        goal = np.asarray(rd.HOME_JOINTS) + np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+        trajectory = Trajectory(np.array([0.0, 2.0]), np.stack([rd.HOME_JOINTS, goal]))
+        steps = [0]
+
+        def hook() -> None:
+            steps[0] += 1
+            if steps[0] == 50:
+                raise MotionCancelled
+
+        out, code, error, _ = served.run_motion(lambda: served.backend.execute_trajectory(trajectory), hook, 1e6,
+                                                _clock)
+        assert (out, code, error) == (None, RobotCode.CANCELLED, "cancelled") and steps[0] == 50
+        assert 0.0 < served.arm_positions[0] - rd.HOME_JOINTS[0] < 0.5  # stopped on the way
+        assert served.motion_lock.acquire(blocking=False)  # released after the motion
+        served.motion_lock.release()
+        seen = []
+        thread = threading.Thread(target=lambda: seen.append(served.run_motion(lambda: "done", lambda: None, 1e6,
+                                                                               _clock)))
+        thread.start()
+        thread.join(10.0)
+        assert seen[0][:3] == ("done", RobotCode.NONE, "")
+    finally:
+        served.close()
