@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from od_grasp_planner.clear_table import ClearTableParams, clear_table, fallen_objects, judge_grasp, with_hidden
+from od_grasp_planner.clear_table import ClearTableParams, clear_table, judge_grasp
 from od_grasp_planner.in_process_planner import InProcessPlanner
 from od_grasp_planner.outcomes import ErrorCode
 from od_grasp_planner.pipeline import PlannerContext
 from od_grasp_planner.scene_files import Scene, SceneObject
+from od_grasp_planner.table_changes import fallen_objects, with_hidden
 
 
 def _scene(**poses):

@@ -10,10 +10,10 @@ import pybullet as p
 import pytest
 
 from od_grasp_planner import robot_description as rd
-from od_grasp_planner.clear_table import fallen_objects
 from od_grasp_planner.outcomes import RobotCode
 from od_grasp_planner.robot_interface import RobotBackend
 from od_grasp_planner.scene_files import Scene, SceneObject
+from od_grasp_planner.table_changes import fallen_objects
 from od_grasp_planner.trajectory import Trajectory
 from od_grasp_planner.transforms import matrix_to_quaternion
 from od_grasp_sim.bullet_world import BulletWorld

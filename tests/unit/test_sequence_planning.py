@@ -98,7 +98,7 @@ def test_motion_requests_are_planned_or_refused_with_codes(context):
 def test_a_whole_table_plan_executed_open_loop_clears_a_still_table(context):
     """Each planned step, executed as planned in the simulator without re-observing or replanning,
     starts where the arm is, runs without a tracking error, and disturbs no other object."""
-    from od_grasp_planner.clear_table import fallen_objects
+    from od_grasp_planner.table_changes import fallen_objects
     from od_grasp_sim.benchmark import SceneSpec, prepare_world
     from od_grasp_sim.execution import BulletBackend
 

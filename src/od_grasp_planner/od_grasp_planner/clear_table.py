@@ -6,10 +6,11 @@ the timed path to the pre-grasp and the straight approach) -> stages open, move,
 lift, verify, carry, release, each returning a StageOutcome (an outcomes.ErrorCode and a message);
 the next cycle starts from the drop pose. After a failed grasp the hand opens and the arm returns
 home first (stage home: when the hand is stuck at the object, lifting straight up, else backing out
-along the approach axis, then planning home again). After each cycle the fallen-object rule compares
-the observation before the cycle with the one after it. The loop ends when the table is empty
-(NONE), when no feasible grasp remains (the planner's code; the objects left are "aborted"), on
-cancel (CANCELLED), on a robot fault (CANNOT_RETURN_HOME) or at the cycle bound (CYCLE_LIMIT).
+along the approach axis, then planning home again). After each cycle the authors' fallen-object
+rule (table_changes.fallen_objects) compares the observation before the cycle with the one after
+it. The loop ends when the table is empty (NONE), when no feasible grasp remains (the planner's
+code; the objects left are "aborted"), on cancel (CANCELLED), on a robot fault
+(CANNOT_RETURN_HOME) or at the cycle bound (CYCLE_LIMIT).
 
 Every motion comes from a Planner (planner_interface.py): the pick's first motions with the plan,
 the lift, raise, carry, home and recovery motions from plan_motion on the scene this loop last saw
@@ -24,11 +25,6 @@ object, every object within change_tolerance_m of its predicted position, none n
 a failed grasp or a departing observation discards the rest of the sequence and replans. The
 robot is reached only through RobotBackend (robot_interface.py), so the same loop drives the
 in-process pybullet backend and the ROS action clients of the executor node.
-
-Fallen-object rule (per the authors' evaluation): an object other than the one being picked is
-fallen when, between two observations, it is no longer seen on the table, left the table region
-(inside x 0.5..0.8 m, |y| <= 0.15 m before and outside it after), dropped more than 1 cm in z,
-or moved more than 0.10 m in x or y.
 """
 
 from __future__ import annotations
@@ -45,27 +41,10 @@ from od_grasp_planner.planner_interface import MotionKind, MotionRequest, Planne
 from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, MAX_OPENING_M
 from od_grasp_planner.robot_interface import GripperResult, RobotBackend
 from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.table_changes import fallen_objects, matches_prediction, with_hidden
 from od_grasp_planner.trajectory import Trajectory
 
 REPLAN_MODES = ("always", "on_change")
-FALLEN_X_RANGE = (0.5, 0.8)
-FALLEN_Y_LIMIT = 0.15
-FALLEN_DROP_Z = 0.01
-FALLEN_MOVE_XY = 0.10
-
-
-def with_hidden(now: Scene, before: Scene, leave_out: str = "") -> Scene:
-    """``now`` plus the objects of ``before`` it does not show (except ``leave_out``), at their
-    ``before`` poses, and ``before``'s unknown boxes.
-
-    For the motions planned on an observation taken with the arm in view (the carry after the
-    lift, the way home after a failed grasp): an object the arm hides from the camera is still
-    there, and a path planned without it sweeps it off the table. Kept where it was last seen is
-    the conservative guess; one that really fell is only a phantom obstacle for one motion.
-    """
-    seen = set(now.names)
-    hidden = [o for o in before.objects if o.name not in seen and o.name != leave_out]
-    return Scene([*now.objects, *hidden], [*now.unknown, *before.unknown])
 
 
 @dataclass(frozen=True)
@@ -141,39 +120,6 @@ class ClearTableResult:
     execution_time_s: float = 0.0
     wall_time_s: float = 0.0
     plans: list[TablePlan] = field(default_factory=list, repr=False)
-
-
-def matches_prediction(observed: Scene, predicted: Scene, tolerance_m: float) -> bool:
-    """True when ``observed`` holds exactly the objects of ``predicted``, each within
-    ``tolerance_m`` metres (Euclidean, position) of its predicted pose."""
-    if sorted(observed.names) != sorted(predicted.names):
-        return False
-    where = {o.name: o.pose for o in predicted.objects}
-    return all(np.linalg.norm(o.pose[:3] - where[o.name][:3]) <= tolerance_m for o in observed.objects)
-
-
-def _in_fallen_region(pose: np.ndarray) -> bool:
-    return FALLEN_X_RANGE[0] <= pose[0] <= FALLEN_X_RANGE[1] and abs(pose[1]) <= FALLEN_Y_LIMIT
-
-
-def fallen_objects(before: Scene, after: Scene, exclude: str | None = None) -> list[str]:
-    """Objects of ``before`` (other than ``exclude``) that fell by the rule in the module docstring."""
-    seen_after = {o.name: o.pose for o in after.objects}
-    fallen = []
-    for obj in before.objects:
-        if obj.name == exclude:
-            continue
-        pose = seen_after.get(obj.name)
-        if pose is None:
-            fallen.append(obj.name)
-            continue
-        left = _in_fallen_region(obj.pose) and not _in_fallen_region(pose)
-        dropped = obj.pose[2] - pose[2] > FALLEN_DROP_Z
-        moved = np.max(np.abs(pose[:2] - obj.pose[:2])) > FALLEN_MOVE_XY
-        if left or dropped or moved:
-            fallen.append(obj.name)
-    return fallen
-
 
 
 class _Run:

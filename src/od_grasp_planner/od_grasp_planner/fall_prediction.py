@@ -2,7 +2,7 @@
 
 Before a pick is executed, a predictor takes the observed scene and the pick's motions (joint
 paths in execution order, with the gripper's opening and closing between them), plays them in a
-model of the table and applies the authors' fallen-object rule (clear_table.fallen_objects) to the
+model of the table and applies the authors' fallen-object rule (table_changes.fallen_objects) to the
 model's poses before and after. The planner rejects a pick predicted to make an object fall and
 tries the next candidate (pipeline.py, via PlannerContext.pick_screen).
 

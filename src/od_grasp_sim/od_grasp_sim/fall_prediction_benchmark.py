@@ -27,11 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from od_grasp_planner.clear_table import clear_table, fallen_objects
+from od_grasp_planner.clear_table import clear_table
 from od_grasp_planner.fall_screening import FallScreen
 from od_grasp_planner.in_process_planner import InProcessPlanner
 from od_grasp_planner.pipeline import PlannerContext
 from od_grasp_planner.scene_files import Scene
+from od_grasp_planner.table_changes import fallen_objects
 from od_grasp_sim.benchmark import SceneSpec, make_observer, prepare_world
 from od_grasp_sim.execution import BackendConfig, BulletBackend
 from od_grasp_sim.fall_predictor import BulletFallPredictor, FallPredictorParams

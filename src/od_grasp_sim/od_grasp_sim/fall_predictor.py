@@ -17,7 +17,7 @@ Lean, for speed (<= 50 ms per prediction; see the README's "Fall prediction"):
   by up to (d - near_m) / REACH_BOUND_M radians of joint travel before clearance is asked again;
 - the table is settled first (``baseline_settle_s``, so poses a millimetre off do not count as a
   fall) and at the end only until every object is at rest (at most ``settle_s``).
-The authors' fallen rule (clear_table.fallen_objects) compares the settled baseline with the end.
+The authors' fallen rule (table_changes.fallen_objects) compares the settled baseline with the end.
 An object that moved more than ``disturbance_m`` is attributed to the stage during which it
 first did (``FallPrediction.disturbed_by``).
 """
@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from od_grasp_planner.clear_table import fallen_objects
 from od_grasp_planner.fall_prediction import (
     FallOutcome,
     FallPrediction,
@@ -42,6 +41,7 @@ from od_grasp_planner.fall_prediction import (
 from od_grasp_planner.object_catalogue import Catalogue
 from od_grasp_planner.robot_description import FINGER_TRAVEL_M, MAX_OPENING_M
 from od_grasp_planner.scene_files import Scene, is_on_table
+from od_grasp_planner.table_changes import fallen_objects
 from od_grasp_planner.trajectory import time_parameterise
 from od_grasp_planner.transforms import matrix_to_pose, pose_to_matrix
 from od_grasp_sim.bullet_world import BulletWorld
