@@ -173,7 +173,7 @@ def test_depth_cloud_after_a_reset(graph, client_node):
 
     from od_grasp_planner.ros.demo import reset_scene
     from od_grasp_planner.ros.graph_readiness import wait_until
-    from od_grasp_planner.ros.msg_conversions import cloud_to_points
+    from od_perception.ros.cloud_reading import read_xyz
 
     clouds: list[PointCloud2] = []
     got = threading.Event()
@@ -187,7 +187,7 @@ def test_depth_cloud_after_a_reset(graph, client_node):
         assert got.wait(20.0), "no point cloud after a reset"
         cloud = clouds[-1]
         assert cloud.header.frame_id == "world"
-        points = cloud_to_points(cloud)
+        points = read_xyz(cloud)
         assert len(points) > 10000
         on_table = points[(abs(points[:, 0] - 0.65) < 0.2) & (abs(points[:, 1]) < 0.2)]
         assert len(on_table) > 1000 and on_table[:, 2].max() > 0.04  # the table top and objects above it

@@ -37,6 +37,7 @@ def test_captured_messages_deserialise_into_the_real_classes_and_match_sim_node_
     from od_grasp_planner.scene_files import parse_scene_text
     from od_grasp_sim.capture_sources import SceneSource
     from od_grasp_sim.scene_capture import capture_bag, settle_source
+    from od_perception.ros.cloud_reading import read_xyz
 
     scene = parse_scene_text("leshi 0.62 0.05 0.1 0 0 0 1\nmofang 0.7 -0.06 0.045 0 0 0 1\n", catalogue)
     source = SceneSource("test/1", scene=scene)
@@ -58,7 +59,7 @@ def test_captured_messages_deserialise_into_the_real_classes_and_match_sim_node_
                 continue
             msg = deserialize_message(data, message_class(bag.topics[topic].msgtype))
             if topic == bt.CLOUD_TOPIC:
-                points = mc.cloud_to_points(msg)
+                points = read_xyz(msg)
                 assert len(points) > 10000
                 assert msg == mc.points_to_cloud(points, msg.header.stamp)  # sim_node's layout, field for field
             elif topic == bt.GROUND_TRUTH_TOPIC:

@@ -139,11 +139,15 @@ def test_joint_state_extraction():
 
 
 def test_point_cloud_round_trip_and_foreign_layouts():
+    """points_to_cloud read back by perception's reader (od_perception.ros.cloud_reading), the one
+    PointCloud2 reader of the product."""
+    from od_perception.ros.cloud_reading import CloudReadError, read_xyz
+
     rng = np.random.default_rng(0)
     pts = rng.normal(size=(1000, 3)).astype(np.float32)
     msg = mc.points_to_cloud(pts)
     assert msg.width == 1000 and msg.point_step == 12 and msg.is_dense
-    np.testing.assert_array_equal(mc.cloud_to_points(msg), pts)
+    np.testing.assert_array_equal(read_xyz(msg), pts)
     # A 16-byte layout with rgb after xyz (as many drivers publish), and a NaN point dropped.
     from sensor_msgs.msg import PointCloud2, PointField
 
@@ -153,15 +157,16 @@ def test_point_cloud_round_trip_and_foreign_layouts():
     wide.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
                    for i, n in enumerate(["x", "y", "z", "rgb"])]
     wide.data = rec.tobytes()
-    np.testing.assert_array_equal(mc.cloud_to_points(wide), [[1, 4, 7], [2, 5, 8], [3, 6, 9]])
-    assert mc.cloud_to_points(wide, drop_invalid=False).shape == (4, 3)
+    read = read_xyz(wide)
+    assert read.shape == (4, 3)  # the reader keeps non-finite rows (perception reports them)
+    np.testing.assert_array_equal(read[np.isfinite(read).all(axis=1)], [[1, 4, 7], [2, 5, 8], [3, 6, 9]])
     wide.fields = wide.fields[:2]
-    with pytest.raises(ValueError, match="FLOAT32 field 'z'"):
-        mc.cloud_to_points(wide)
+    with pytest.raises(CloudReadError, match="no field z"):
+        read_xyz(wide)
     short = mc.points_to_cloud(pts)
     short.data = short.data[:100]
-    with pytest.raises(ValueError, match="bytes"):
-        mc.cloud_to_points(short)
+    with pytest.raises(CloudReadError, match="bytes"):
+        read_xyz(short)
 
 
 def _plan(**changes) -> TablePlan:

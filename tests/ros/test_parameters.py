@@ -6,7 +6,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, default_params_file  # noqa: E402
+from od_grasp_planner.resources import package_data_path  # noqa: E402
+from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -73,8 +74,7 @@ def test_package_config_files_exist_and_name_their_node():
 
     for package, node in (("od_grasp_sim", "sim_node"), ("od_grasp_planner", "planner_node"),
                           ("od_grasp_planner", "executor_node")):
-        path = default_params_file(package, node)
-        assert path is not None, f"{package}/config/{node}.yaml missing"
+        path = package_data_path(package, "config", f"{node}.yaml")  # FileNotFoundError when missing
         doc = yaml.safe_load(path.read_text())
         assert list(doc) == [node] and "ros__parameters" in doc[node]
 
@@ -90,7 +90,7 @@ def test_config_values_are_declared_and_valid(package, node, module):
     import yaml
 
     specs = {s.name: s for s in importlib.import_module(module).PARAMS}
-    values = yaml.safe_load(default_params_file(package, node).read_text())[node]["ros__parameters"]
+    values = yaml.safe_load(package_data_path(package, "config", f"{node}.yaml").read_text())[node]["ros__parameters"]
     assert set(values) <= set(specs), f"undeclared parameters in {node}.yaml: {set(values) - set(specs)}"
     for name, value in values.items():
         assert specs[name].check(value) is None, specs[name].check(value)

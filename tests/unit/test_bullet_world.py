@@ -8,7 +8,6 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from od_grasp_planner import robot_description as rd
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
 from od_grasp_sim.bullet_world import ROLLING_FRICTION, SPINNING_FRICTION, BulletWorld
 
@@ -83,28 +82,6 @@ def test_joint_positions_round_trip_and_hold_under_gravity(world):
         world.set_joint_positions(np.zeros(5))
 
 
-def test_saved_state_restores_objects_and_joints(world):
-    world.add_object("mofang", [0.6, 0.0, 0.05, *UPRIGHT])
-    world.add_object("leshi", [0.7, 0.0, 0.123, *UPRIGHT])
-    world.settle()
-    before, q_before = world.object_poses(), world.joint_positions()
-    with world.saved_state():
-        world.remove_object("mofang")
-        world.add_object("wangwang", [0.6, 0.1, 0.3, *UPRIGHT])
-        p.resetBasePositionAndOrientation(world.object_body("leshi"), [0.5, 0.1, 0.3], UPRIGHT,
-                                          physicsClientId=world.client)
-        world.set_joint_positions(rd.DROP_JOINTS)
-        world.step(50)
-    after = world.object_poses()
-    assert after.names == before.names
-    for obj in before.objects:
-        np.testing.assert_allclose(after.get(obj.name).pose, obj.pose, atol=1e-9)
-    np.testing.assert_allclose(world.joint_positions(), q_before, atol=1e-12)
-    world.step(120)  # restored state is at rest: nothing jumps
-    for obj in before.objects:
-        np.testing.assert_allclose(world.object_pose(obj.name)[:3], obj.pose[:3], atol=1e-3)
-
-
 def test_worlds_have_independent_clients(catalogue):
     a, b = BulletWorld(catalogue, with_robot=False), BulletWorld(catalogue, with_robot=False)
     try:
@@ -150,14 +127,3 @@ def test_published_scenes_stay_put_after_loading(world, catalogue, n, k):
     assert after.names == scene.names
     for obj in scene.objects:
         assert np.linalg.norm(after.get(obj.name).pose[:3] - obj.pose[:3]) < 0.005
-
-
-def test_saved_state_reissues_the_finger_command(world):
-    world.robot.command_fingers(np.array([0.07, 0.07]), force_n=25.0, max_velocity_m_s=0.05)
-    with world.saved_state():
-        world.robot.command_fingers(np.array([0.0, 0.0]), force_n=5.0, max_velocity_m_s=0.1)
-    targets, force, speed = world.robot.finger_command
-    np.testing.assert_allclose(targets, [0.07, 0.07])
-    assert (force, speed) == (25.0, 0.05)
-    world.step(480)  # 0.07 m at 0.05 m/s
-    np.testing.assert_allclose(world.robot.finger_positions(), [0.07, 0.07], atol=1e-3)  # the fingers closed

@@ -6,16 +6,15 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pybullet as p
 import pytest
 
 from od_grasp_planner import robot_description as rd
+from od_grasp_planner.kinematics import inverse_kinematics
 from od_grasp_planner.outcomes import RobotCode
 from od_grasp_planner.robot_interface import RobotBackend
 from od_grasp_planner.scene_files import Scene, SceneObject
 from od_grasp_planner.table_changes import fallen_objects
 from od_grasp_planner.trajectory import Trajectory
-from od_grasp_planner.transforms import matrix_to_quaternion
 from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
 
@@ -30,23 +29,9 @@ def _tip(x: float, y: float, z: float) -> np.ndarray:
 
 
 def _ik(world: BulletWorld, world_from_tip: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-    try:
-        from od_grasp_planner.kinematics import inverse_kinematics
-    except ImportError:
-        inverse_kinematics = None
-    if inverse_kinematics is not None:
-        solutions = inverse_kinematics(world_from_tip, q_ref=q_ref)
-        assert len(solutions), "test pose must be reachable"
-        return solutions[0]
-    robot = world.robot
-    with world.saved_state():  # pybullet IK iterates from the current joint state
-        robot.reset_joints(q_ref)
-        quat = matrix_to_quaternion(world_from_tip[:3, :3])
-        q = p.calculateInverseKinematics(robot.body_id, robot.tool_tip_link, world_from_tip[:3, 3], quat,
-                                         maxNumIterations=500, residualThreshold=1e-7, physicsClientId=world.client)
-        robot.reset_joints(np.array(q[:6]))
-        assert np.abs(robot.world_from_tip() - world_from_tip).max() < 1e-3, "test pose must be reachable"
-    return np.array(q[:6])
+    solutions = inverse_kinematics(world_from_tip, q_ref=q_ref)
+    assert len(solutions), "test pose must be reachable"
+    return solutions[0]
 
 
 def _follow(backend: BulletBackend, times, positions):
@@ -83,17 +68,16 @@ def test_grasp_lifts_a_standing_cylinder(world, catalogue, name):
     assert approach.success, approach.reason
     closed = backend.close_gripper()
     assert closed.success and closed.stalled and closed.width_m == pytest.approx(2 * model.radius, abs=0.003)
-    assert closed.contacts == (name,) and backend.held_object() == name
+    assert closed.contacts == (name,)
     blocked = backend.open_gripper(0.02)  # narrower than the object: the fingers stop on it
     assert not blocked.success and blocked.reason.startswith("blocked") and blocked.stalled
     z_before = world.object_pose(name)[2]
     lift = _follow(backend, *_line(world, (0.6, 0, zc), (0.6, 0, zc + 0.06), backend.joint_positions()))
     assert lift.success, lift.reason
     world.step(120)  # hold for half a second: a slipping grasp would show
-    assert backend.held_object() == name
     assert world.object_pose(name)[2] - z_before == pytest.approx(0.06, abs=0.005)
     backend.discard_object(name)
-    assert backend.object_poses().names == [] and backend.held_object() is None
+    assert world.object_poses().names == []
 
 
 def test_lifting_an_open_hand_leaves_the_object(world):
@@ -104,7 +88,6 @@ def test_lifting_an_open_hand_leaves_the_object(world):
     world.settle()
     z_before = world.object_pose("binggan")[2]
     assert _follow(backend, *_line(world, (0.6, 0, 0.1025), (0.6, 0, 0.1625), q_grasp)).success
-    assert backend.held_object() is None
     assert world.object_pose("binggan")[2] - z_before < 0.005
 
 

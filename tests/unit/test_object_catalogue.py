@@ -13,7 +13,7 @@ def test_default_catalogue_has_the_six_paper_objects(catalogue):
     assert np.allclose(box.size, (0.06, 0.14, 0.06))
     assert np.allclose(box.main_axis, (0, 1, 0)) and box.is_elongated
     assert not catalogue.get("mofang").is_elongated
-    assert catalogue.by_id(5).name == "mofang"
+    assert catalogue.get("mofang").id == 5
 
 
 def test_unknown_object_names_the_known_ones(catalogue):

@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 
-from od_grasp_planner.order_search import BRUTE_FORCE_MAX_N, _Bounds, _split, greedy_order, order_cost, plan_order
+from od_grasp_planner.order_search import BRUTE_FORCE_MAX_N, _Bounds, _split, order_cost, plan_order
 from tests.unit import reference_order_search
 
 
@@ -129,16 +129,10 @@ def test_branch_and_bound_beats_greedy_when_greedy_is_wrong():
     # Row sums 1.3, 0.55, 0.6: greedy takes 1 first and pays 0.55 + 0.5 = 1.05;
     # the optimum [2, 1, 0] pays 0.6 + 0.3 = 0.9.
     m = np.array([[0.0, 0.8, 0.5], [0.3, 0.0, 0.25], [0.5, 0.1, 0.0]])
-    greedy = greedy_order(m)
+    greedy = reference_order_search.greedy_order(m)
     result = plan_order(m)
     assert greedy[0] == 1 and order_cost(m, greedy) == pytest.approx(1.05)
     assert result.order == [2, 1, 0] and result.cost == pytest.approx(0.9) and result.optimal
-
-
-def test_greedy_takes_the_smallest_remaining_row_sum():
-    m = np.array([[0.0, 0.9, 0.0], [0.0, 0.0, 0.3], [0.2, 0.2, 0.0]])
-    # Row sums 0.9, 0.3, 0.4 -> 1; then rows over {0, 2}: 0.0, 0.2 -> 0; then 2.
-    assert greedy_order(m) == [1, 0, 2]
 
 
 def test_anytime_mode_returns_a_valid_permutation_when_out_of_time():
@@ -148,7 +142,7 @@ def test_anytime_mode_returns_a_valid_permutation_when_out_of_time():
     assert not result.optimal
     assert sorted(result.order) == list(range(40))
     assert result.cost == pytest.approx(order_cost(m, result.order))
-    assert result.cost <= order_cost(m, greedy_order(m)) + 1e-9
+    assert result.cost <= order_cost(m, reference_order_search.greedy_order(m)) + 1e-9
     assert result.lower_bound <= result.cost and result.gap == pytest.approx(result.cost - result.lower_bound)
 
 

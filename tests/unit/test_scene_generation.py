@@ -9,7 +9,7 @@ from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.scene_files import load_scene_file
 from od_grasp_planner.transforms import quaternion_to_matrix
 from od_grasp_sim.bullet_world import BulletWorld
-from od_grasp_sim.scene_generation import DropParams, generate_scene, generate_scenes, sample_drop_pose
+from od_grasp_sim.scene_generation import DropParams, generate_scene, sample_drop_pose
 from od_grasp_sim.scenes_cli import main
 
 
@@ -94,8 +94,6 @@ def test_one_attempt_draws_shuffle_then_one_pose_per_object(world, catalogue):
 def test_bad_object_count_raises(world):
     with pytest.raises(ValueError, match="between 1 and 6"):
         generate_scene(world, 7, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="count"):
-        generate_scenes(world, 3, 0, np.random.default_rng(0))
 
 
 def test_cli_writes_published_format(tmp_path, catalogue):
@@ -103,7 +101,8 @@ def test_cli_writes_published_format(tmp_path, catalogue):
     files = sorted(tmp_path.glob("*.txt"))
     assert [f.name for f in files] == ["1.txt", "2.txt"]
     with BulletWorld(catalogue, with_robot=False) as w:
-        expected = generate_scenes(w, 3, 2, np.random.default_rng(5))
+        rng = np.random.default_rng(5)  # one rng for the scenes in turn, as od-scenes generate draws them
+        expected = [generate_scene(w, 3, rng) for _ in range(2)]
     for path, scene in zip(files, expected, strict=True):
         loaded = load_scene_file(path, catalogue)
         assert loaded.names == scene.names
@@ -153,7 +152,8 @@ def test_cli_compare_writes_table_and_plot(tmp_path, catalogue):
     ref = tmp_path / "ref" / "2"
     ref.mkdir(parents=True)
     with BulletWorld(catalogue, with_robot=False) as w:
-        for k, scene in enumerate(generate_scenes(w, 2, 2, np.random.default_rng(1)), start=1):
+        rng = np.random.default_rng(1)
+        for k, scene in enumerate([generate_scene(w, 2, rng) for _ in range(2)], start=1):
             from od_grasp_planner.scene_files import save_scene_file
 
             save_scene_file(ref / f"{k}.txt", scene)

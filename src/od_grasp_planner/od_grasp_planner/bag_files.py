@@ -27,7 +27,7 @@ from pathlib import Path
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 
-from od_grasp_planner.bag_types import TOPICS, load_typestore, serialize
+from od_grasp_planner.bag_types import TOPICS, deserialize, load_typestore, serialize
 
 STORAGES = ("mcap", "sqlite3")
 STORAGE_SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
@@ -116,9 +116,6 @@ class BagWriter:
                                                                offered_qos_profiles=offered)
         self.counts[topic] = 0
 
-    def has_topic(self, topic: str) -> bool:
-        return topic in self._connections
-
     def write(self, topic: str, stamp_ns: int, data: bytes) -> None:
         """Append one serialised (CDR) message received or stamped at ``stamp_ns`` (ns since the epoch)."""
         self._writer.write(self._connections[topic], int(stamp_ns), data)
@@ -200,7 +197,7 @@ class Bag:
     def decode(self, topic: str, data: bytes):
         """Typestore message of ``topic``'s type from CDR bytes (BagError naming the topic if malformed)."""
         try:
-            return load_typestore().deserialize_cdr(data, self.topics[topic].msgtype)
+            return deserialize(data, self.topics[topic].msgtype)
         except (*READ_ERRORS, TypeError) as exc:
             raise BagError(f"{self.path}: topic {topic}: a message does not decode as "
                            f"{self.topics[topic].msgtype}: {exc}") from exc
@@ -218,7 +215,7 @@ class Bag:
 
 
 def _storage_files(path: Path) -> list[Path]:
-    return sorted(p for p in path.iterdir() if p.suffix in (".mcap", ".db3")) if path.is_dir() else []
+    return sorted(p for p in path.iterdir() if p.suffix in STORAGE_SUFFIX.values()) if path.is_dir() else []
 
 
 def _unfinished_dir(path: Path) -> Path | None:

@@ -6,7 +6,7 @@ import datetime
 
 from rosbags.interfaces import Qos
 
-from od_grasp_planner.bag_files import Bag, scene_marks
+from od_grasp_planner.bag_files import STORAGE_SUFFIX, Bag, scene_marks
 from od_grasp_planner.bag_types import load_typestore
 
 
@@ -33,7 +33,7 @@ def qos_text(profiles: list[Qos]) -> str:
 
 def info_lines(bag: Bag) -> list[str]:
     """The report as lines (files, size, storage, duration, start/end, messages, topics with QoS, scenes)."""
-    files = sorted(p for p in bag.path.iterdir() if p.suffix in (".mcap", ".db3")) if bag.path.is_dir() else []
+    files = sorted(p for p in bag.path.iterdir() if p.suffix in STORAGE_SUFFIX.values()) if bag.path.is_dir() else []
     size = sum(p.stat().st_size for p in bag.path.rglob("*") if p.is_file())
     lines = [
         f"Files:             {', '.join(p.name for p in files) or '-'}",

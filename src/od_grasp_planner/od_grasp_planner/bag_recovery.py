@@ -19,7 +19,7 @@ from pathlib import Path
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.storage_mcap import get_qos
 
-from od_grasp_planner.bag_files import READ_ERRORS, Bag, BagError, BagTopic, BagWriter, open_bag
+from od_grasp_planner.bag_files import READ_ERRORS, STORAGE_SUFFIX, Bag, BagError, BagTopic, BagWriter, open_bag
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
@@ -133,7 +133,7 @@ def _open_sqlite(directory: Path, path: Path) -> Bag:
 
 def open_unfinished(directory: Path) -> Bag:
     """Recover the bag in ``directory`` (one .mcap or .db3 file, no metadata.yaml) on read."""
-    files = sorted(p for p in directory.iterdir() if p.suffix in (".mcap", ".db3"))
+    files = sorted(p for p in directory.iterdir() if p.suffix in STORAGE_SUFFIX.values())
     if len(files) != 1:
         raise BagError(f"{directory}: unfinished bag with {len(files)} storage files; expected one")
     try:

@@ -56,7 +56,6 @@ def _qos(reliability: QosReliability, durability: QosDurability, depth: int) -> 
 LATCHED_QOS = _qos(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, 1)
 SENSOR_QOS = _qos(QosReliability.BEST_EFFORT, QosDurability.VOLATILE, 5)
 STREAM_QOS = _qos(QosReliability.RELIABLE, QosDurability.VOLATILE, 10)
-CLOCK_QOS = _qos(QosReliability.BEST_EFFORT, QosDurability.VOLATILE, 1)
 
 
 @dataclass(frozen=True)

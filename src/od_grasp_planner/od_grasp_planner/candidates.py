@@ -33,7 +33,7 @@ from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, FINGER_WIDTH_M, FINGERTIP_AHEAD_M
 from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_TOP_Z, Scene
 from od_grasp_planner.shape_symmetry import canonical_world_from_object
-from od_grasp_planner.transforms import invert_transform
+from od_grasp_planner.transforms import angle_between, invert_transform
 
 
 @dataclass(frozen=True)
@@ -50,16 +50,6 @@ class CandidateParams:
     table_half_size_xy_m: tuple[float, float] = (0.25, 0.25)
     table_thickness_m: float = 0.02
     table_clearance_m: float = 0.005
-
-
-def _angle(a: np.ndarray, b: np.ndarray, norm_a: np.ndarray | None = None) -> np.ndarray:
-    """Angle (K,) between rows of a (K, 3) and b (K, 3) or (3,); 0 when either is zero.
-    ``norm_a``: |a| per row when already known."""
-    na = np.linalg.norm(a, axis=-1) if norm_a is None else norm_a
-    nb = np.linalg.norm(b, axis=-1)
-    denom = na * nb
-    cos = np.sum(a * b, axis=-1) / np.where(denom > 0, denom, 1.0)
-    return np.where(denom > 0, np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
 
 
 def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: CandidateParams) -> np.ndarray:
@@ -148,9 +138,9 @@ def candidate_mask(world_from_grasp: np.ndarray, opening: np.ndarray, object_pos
     bearing = object_position.copy()
     bearing[:, 2] = 0.0
     norm_a = np.linalg.norm(a, axis=-1)
-    bearing_angle = _angle(a, bearing, norm_a)
+    bearing_angle = angle_between(a, bearing, norm_a)
     keep = bearing_angle < params.max_bearing_angle_rad
-    keep &= _angle(a, np.array([0.0, 0.0, -1.0]), norm_a) < params.max_downward_angle_rad
+    keep &= angle_between(a, np.array([0.0, 0.0, -1.0]), norm_a) < params.max_downward_angle_rad
     for rows, o, up in lower_side_tests:
         keep[rows] &= (pre_pos[rows] - o) @ up >= -1e-9
     min_z = params.table_top_z_m + params.table_clearance_m

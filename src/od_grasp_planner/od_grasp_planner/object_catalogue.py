@@ -108,11 +108,10 @@ def _parse_entry(entry: object, index: int, problems: list[str]) -> ObjectModel 
 
 
 class Catalogue:
-    """The known objects by name and by id."""
+    """The known objects by name."""
 
     def __init__(self, models: list[ObjectModel]):
         self._by_name = {m.name: m for m in models}
-        self._by_id = {m.id: m for m in models}
 
     def __len__(self) -> int:
         return len(self._by_name)
@@ -133,12 +132,6 @@ class Catalogue:
             return self._by_name[name]
         except KeyError:
             raise KeyError(f"unknown object {name!r}; known objects: {', '.join(self._by_name)}") from None
-
-    def by_id(self, object_id: int) -> ObjectModel:
-        try:
-            return self._by_id[object_id]
-        except KeyError:
-            raise KeyError(f"unknown object id {object_id}; known ids: {sorted(self._by_id)}") from None
 
 
 def parse_catalogue(data: object, source: str = "<catalogue>") -> Catalogue:

@@ -154,13 +154,6 @@ def _greedy(square: np.ndarray, remaining: list[int]) -> list[int]:
     return order
 
 
-def greedy_order(matrix: np.ndarray) -> list[int]:
-    """Greedy order: repeatedly the remaining object with the smallest row sum over the remaining
-    objects (ties: lowest index). The unknown column, constant, plays no part."""
-    square, _ = _split(matrix)
-    return _greedy(square, list(range(len(square))))
-
-
 def _improve_by_swaps(square: np.ndarray, order: list[int]) -> list[int]:
     order = list(order)
     m = square.tolist()

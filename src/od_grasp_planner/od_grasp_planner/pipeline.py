@@ -38,7 +38,7 @@ import numpy as np
 from od_grasp_planner.candidates import closing_region_clear, select_candidates
 from od_grasp_planner.collision_model import DEFAULT_TRANSIT_CLEARANCE_M, CollisionModel
 from od_grasp_planner.configuration_planning import ConfigurationParams, plan_configuration
-from od_grasp_planner.fall_prediction import FallOutcome, FallPrediction, PickRejection
+from od_grasp_planner.fall_prediction import FallPrediction, PickRejection
 from od_grasp_planner.grasp_database import GraspDatabase
 from od_grasp_planner.object_catalogue import Catalogue, load_catalogue
 from od_grasp_planner.obstruction_analysis import ObstructionReport, analyse_obstruction
@@ -236,7 +236,7 @@ def _fall_screen(scene: Scene, method: str, context: PlannerContext, plan: Table
         prediction = context.pick_screen(scene, candidate, path_to_pregrasp, approach_path,
                                          context.collision_model, context.params.configuration, context.params.motion)
         plan.fall_prediction_s += time.perf_counter() - t0
-        if prediction.outcome != FallOutcome.FALL_PREDICTED:
+        if not prediction.falls:
             return None
         rejection = PickRejection(candidate.object_name, candidate.grasp_id, prediction.outcome, prediction.fallen,
                                   dict(prediction.disturbed_by))

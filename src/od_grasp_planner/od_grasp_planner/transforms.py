@@ -109,12 +109,13 @@ def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle in radians between vectors along the last axis (broadcasting); 0 for a zero vector."""
+def angle_between(a: np.ndarray, b: np.ndarray, norm_a: np.ndarray | None = None) -> np.ndarray:
+    """Angle in radians between vectors along the last axis (broadcasting); 0 for a zero vector.
+    ``norm_a``: |a| along the last axis when the caller already has it."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    na = np.linalg.norm(a, axis=-1)
+    na = np.linalg.norm(a, axis=-1) if norm_a is None else norm_a
     nb = np.linalg.norm(b, axis=-1)
-    denom = np.where((na * nb) > 0, na * nb, 1.0)
-    cos = np.clip(np.sum(a * b, axis=-1) / denom, -1.0, 1.0)
-    return np.where((na * nb) > 0, np.arccos(cos), 0.0)
+    denom = na * nb
+    cos = np.clip(np.sum(a * b, axis=-1) / np.where(denom > 0, denom, 1.0), -1.0, 1.0)
+    return np.where(denom > 0, np.arccos(cos), 0.0)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,12 +46,6 @@ class SettleResult:
 
     settled: bool
     elapsed_s: float
-
-
-@dataclass(frozen=True)
-class _BodyState:
-    pose: np.ndarray
-    velocity: np.ndarray
 
 
 class BulletWorld:
@@ -276,53 +269,6 @@ class BulletWorld:
     def joint_positions(self) -> np.ndarray:
         """(6,) arm joint angles, radians."""
         return self._require_robot().joint_positions()
-
-    # --- state snapshots ---------------------------------------------------------------------
-    @contextlib.contextmanager
-    def saved_state(self) -> Iterator[None]:
-        """Context manager restoring objects (poses, velocities, presence), joints and fingers on exit.
-
-        Objects removed inside the block are re-created, objects added are deleted. The arm's motor
-        targets are reset to hold the restored joint positions; the finger command in force at
-        entry (target, force, speed) is re-issued, so a squeezing grasp keeps squeezing.
-        """
-        bodies = {n: self._body_state(b) for n, b in self._objects.items()}
-        joints = self._joint_snapshot()
-        fingers = self.robot.finger_command if self.robot is not None else None
-        sim_time = self.sim_time_s
-        try:
-            yield
-        finally:
-            for name in [n for n in self._objects if n not in bodies]:
-                self.remove_object(name)
-            for name, state in bodies.items():
-                if name not in self._objects:
-                    self.add_object(name, state.pose)
-                body = self._objects[name]
-                p.resetBasePositionAndOrientation(body, state.pose[:3], state.pose[3:], physicsClientId=self.client)
-                p.resetBaseVelocity(body, state.velocity[:3], state.velocity[3:], physicsClientId=self.client)
-            self._objects = {n: self._objects[n] for n in bodies}
-            self._restore_joints(joints, fingers)
-            self.sim_time_s = sim_time
-
-    def _body_state(self, body: int) -> _BodyState:
-        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
-        v, w = p.getBaseVelocity(body, physicsClientId=self.client)
-        return _BodyState(np.array([*pos, *orn]), np.array([*v, *w]))
-
-    def _joint_snapshot(self) -> list[tuple[float, float]] | None:
-        if self.robot is None:
-            return None
-        n = p.getNumJoints(self.robot.body_id, physicsClientId=self.client)
-        return [tuple(p.getJointState(self.robot.body_id, j, physicsClientId=self.client)[:2]) for j in range(n)]
-
-    def _restore_joints(self, joints: list[tuple[float, float]] | None, fingers) -> None:
-        if self.robot is None or joints is None:
-            return
-        for j, (q, qd) in enumerate(joints):
-            p.resetJointState(self.robot.body_id, j, q, qd, physicsClientId=self.client)
-        self.robot.command_arm(self.robot.joint_positions())
-        self.robot.command_fingers(*fingers)
 
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""

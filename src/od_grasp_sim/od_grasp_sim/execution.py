@@ -33,7 +33,7 @@ import pybullet as p
 from od_grasp_planner import robot_description as rd
 from od_grasp_planner.outcomes import RobotCode
 from od_grasp_planner.robot_interface import GripperResult
-from od_grasp_planner.scene_files import Scene, is_on_table
+from od_grasp_planner.scene_files import is_on_table
 from od_grasp_planner.trajectory import Trajectory
 from od_grasp_sim.bullet_world import BulletWorld
 
@@ -283,15 +283,6 @@ class BulletBackend:
             n for n in self.world.object_names
             if set(self.robot.touching(self.world.object_body(n), links)) == set(links)
         )
-
-    def held_object(self) -> str | None:
-        """The object touching both fingers (the first, if several), or None."""
-        touching = self._objects_in_both_fingers()
-        return touching[0] if touching else None
-
-    def object_poses(self) -> Scene:
-        """Ground-truth objects on the table (world frame)."""
-        return self.world.object_poses()
 
     def discard_object(self, name: str) -> None:
         """Remove object ``name`` from the world (stands in for carrying and releasing it)."""

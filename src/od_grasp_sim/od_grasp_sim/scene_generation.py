@@ -160,12 +160,3 @@ def _friction(world: BulletWorld, body: int) -> float:
 
 def _set_friction(world: BulletWorld, body: int, lateral: float) -> None:
     p.changeDynamics(body, -1, lateralFriction=float(lateral), physicsClientId=world.client)
-
-
-def generate_scenes(
-    world: BulletWorld, n_objects: int, count: int, rng: np.random.Generator, params: DropParams = DropParams()
-) -> list[Scene]:
-    """``count`` scenes in sequence from one rng (scene k depends on the rng state after scene k-1)."""
-    if count < 1:
-        raise ValueError(f"count must be at least 1, got {count}")
-    return [generate_scene(world, n_objects, rng, params) for _ in range(count)]

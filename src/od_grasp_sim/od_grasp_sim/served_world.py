@@ -86,10 +86,6 @@ class ServedWorld:
         """The opening between the fingers (m) at the last physics step."""
         return float(rd.MAX_OPENING_M - self.state[0][6:].sum())
 
-    def object_poses(self) -> Scene:
-        with self.sim_lock:
-            return self.world.object_poses()
-
     # --- worlds and resets ----------------------------------------------------------------------
     def fresh_world(self, seed: int) -> None:
         """A new, empty world with the robot at home (the old one is closed)."""

@@ -45,10 +45,6 @@ def duration_to_seconds(duration: Duration) -> float:
     return duration.sec + duration.nanosec * 1e-9
 
 
-def stamp_to_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 # --- poses ---------------------------------------------------------------------------------------
 def pose_to_msg(pose: Sequence[float] | np.ndarray) -> Pose:
     """geometry_msgs/Pose from ``[x, y, z, qx, qy, qz, qw]``."""
@@ -258,34 +254,3 @@ def points_to_cloud(points: np.ndarray, stamp: Time | None = None, frame_id: str
     msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate("xyz")]
     msg.data = pts.tobytes()
     return msg
-
-
-def cloud_to_points(msg: PointCloud2, drop_invalid: bool = True) -> np.ndarray:
-    """(N, 3) float32 x, y, z from a PointCloud2 with float32 x, y, z fields at any offsets.
-
-    Raises:
-        ValueError: x, y or z missing or not FLOAT32, or a data length that does not match.
-    """
-    fields = {f.name: f for f in msg.fields}
-    for name in "xyz":
-        if name not in fields or fields[name].datatype != PointField.FLOAT32:
-            raise ValueError(f"point cloud needs a FLOAT32 field '{name}'; has {sorted(fields)}")
-    count = msg.width * msg.height
-    if msg.point_step < 12 or len(msg.data) < count * msg.point_step or msg.row_step < msg.width * msg.point_step:
-        raise ValueError(f"point cloud data has {len(msg.data)} bytes for {count} points of {msg.point_step} bytes")
-    endian = ">" if msg.is_bigendian else "<"
-    dtype = np.dtype({"names": list("xyz"), "formats": [endian + "f4"] * 3,
-                      "offsets": [fields[n].offset for n in "xyz"], "itemsize": msg.point_step})
-    raw = np.frombuffer(msg.data, dtype=np.uint8)
-    if msg.height > 1 and msg.row_step != msg.width * msg.point_step:  # padded rows
-        if len(raw) < msg.height * msg.row_step:
-            raise ValueError(f"point cloud data has {len(raw)} bytes for {msg.height} rows of {msg.row_step} bytes")
-        rows = raw[: msg.height * msg.row_step].reshape(msg.height, msg.row_step)
-        raw = np.ascontiguousarray(rows[:, : msg.width * msg.point_step]).reshape(-1)
-    structured = np.frombuffer(raw, dtype=dtype, count=count)
-    points = np.empty((count, 3), dtype=np.float32)
-    for i, name in enumerate("xyz"):
-        points[:, i] = structured[name]
-    if drop_invalid:
-        points = points[np.all(np.isfinite(points), axis=1)]
-    return points

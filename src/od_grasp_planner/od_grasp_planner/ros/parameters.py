@@ -13,14 +13,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from od_grasp_planner.resources import package_data_path
 
 ParamValue = bool | int | float | str
 
@@ -131,14 +128,6 @@ def undeclared_overrides(node: Node) -> list[str]:
     # rclpy keeps the start-up values in Node._parameter_overrides (no public accessor in Jazzy).
     given = getattr(node, "_parameter_overrides", {})
     return sorted(name for name in given if not node.has_parameter(name))
-
-
-def default_params_file(package: str, node_name: str) -> Path | None:
-    """``config/<node_name>.yaml`` of ``package`` (source tree or share/), or None when absent."""
-    try:
-        return package_data_path(package, "config", f"{node_name}.yaml")
-    except FileNotFoundError:
-        return None
 
 
 def planner_params(order_time_limit_s: float, speed_fraction: float | None = None,

@@ -15,7 +15,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from od_grasp_planner import robot_description as rd
 from od_grasp_planner.outcomes import ErrorCode, InvalidInput
-from od_grasp_planner.plan_types import STAGES, Attempt, GraspCandidate, LeftObject, PickPlan, TablePlan
+from od_grasp_planner.plan_types import PICK_MOTIONS, STAGES, Attempt, GraspCandidate, LeftObject, PickPlan, TablePlan
 from od_grasp_planner.planner_interface import MotionKind, MotionRequest, MotionResult
 from od_grasp_planner.ros.msg_conversions import (
     WORLD_FRAME,
@@ -32,8 +32,7 @@ from od_interfaces_py.srv import PlanMotion
 
 UNKNOWN_COLUMN = "unknown"
 # PickPlan.motions names -> PickStep fields ("return" is a Python keyword)
-STEP_FIELDS = {"pregrasp": "pregrasp", "approach": "approach", "lift": "lift", "carry": "carry",
-               "return": "return_home"}
+STEP_FIELDS = {name: "return_home" if name == "return" else name for name in PICK_MOTIONS}
 
 
 def _trajectory(trajectory) -> JointTrajectory:
