@@ -9,8 +9,10 @@
    With --perception both observe through perception (perception_node and sim_node's depth
    cloud in the graph, the same estimate_objects on the same camera in process).
 The sim runs as fast as the CPU allows in both (graph time_scale 1e6, headless time_scale 0).
+Both plan with the same settings: OD's picks screened by the simulator's fall predictor
+(--fall-prediction on, the graph's and od-bench's default) or not (off) in the graph and in process.
 
-    python -m od_grasp_sim.ros.graph_benchmark --objects 6 --seeds 0 1 2 [--perception]
+    python -m od_grasp_sim.ros.graph_benchmark --objects 6 --seeds 0 1 2 [--perception] [--plan-only]
 
 It lives in od_grasp_sim because it runs the headless loop too (the planner package imports no sim).
 """
@@ -117,15 +119,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--method", default="od", choices=("od", "gr"))
     parser.add_argument("--plan-calls", type=int, default=10)
+    parser.add_argument("--fall-prediction", choices=("on", "off"), default="on",
+                        help="screen OD's picks with the fall predictor, in the graph and in process alike")
+    parser.add_argument("--plan-only", action="store_true", help="measure the plan services only (no clearing)")
     add_common_arguments(parser)
     args = parser.parse_args(argv)
     args.set.append(f"sim_node.time_scale={FAST}")
+    args.set.append(f"planner_node.predict_falls={'true' if args.fall_prediction == 'on' else 'false'}")
     # --perception: the graph plans on /od/objects, the headless loop on the same perception code.
     observe = "perception" if args.perception else "ground_truth"
     perception_seed = int(parse_overrides(args.set).get("perception_node", {}).get("seed", 0))
     from od_grasp_planner.pipeline import PlannerContext
 
     context = PlannerContext.create()
+    if args.fall_prediction == "on":  # the graph's planner_node screens with the same predictor (system.yaml)
+        from od_grasp_sim.benchmark import fall_screen
+
+        context.pick_screen = fall_screen(context.catalogue)
     domain = args.domain_id
     if domain is None:
         domain = int(os.environ.get("ROS_DOMAIN_ID", 1 + os.getpid() % 100))
@@ -146,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
             local = in_process_plan(args.objects, args.seeds[0], args.method, context, calls, whole_table=True)
             print(f"whole-table plan ({args.method}): service {_spread(service)}; in process {_spread(local)}",
                   flush=True)
-            for seed in args.seeds:
+            for seed in [] if args.plan_only else args.seeds:
                 reset_scene(client, args.objects, seed, graph=graph)
                 t0 = time.perf_counter()
                 _, _, g = clear_table_goal(client, args.method, graph=graph)
@@ -160,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"{'same' if same else 'DIFFERENT'}", flush=True)
         finally:
             client.close()
+    if not rows:
+        return 0
     g_per = [r[3] / max(1, len(r[1])) for r in rows]
     h_per = [r[6] / max(1, len(r[4])) for r in rows]
     agree = sum(r[1] == r[4] and sorted(r[2]) == sorted(r[5]) for r in rows)
