@@ -70,7 +70,7 @@ def test_a_capture_made_after_the_goal_was_sent_but_before_the_motion_is_not_an_
     def execute(goal_handle):
         publish(0.10)  # captured after the goal was sent, before the arm moved: stale
         time.sleep(0.05)  # the motion
-        result = ExecuteTrajectory.Result(success=True, message="reached", final_positions=[0.0] * 6, duration=0.05)
+        result = ExecuteTrajectory.Result(success=True, message="reached", final_positions=[0.1] * 6, duration=0.05)
         if report_finished:
             result.finished = robot.get_clock().now().to_msg()
         # The first capture after the motion arrives a little after the result.
@@ -86,5 +86,7 @@ def test_a_capture_made_after_the_goal_was_sent_but_before_the_motion_is_not_an_
         assert step.success, step.reason
         seen = backend.observe()
         assert seen.get("mofang").pose[2] == pytest.approx(0.20), "observe() gave the capture from before the motion"
+        # No /joint_states here: where the arm stopped comes from the result, measured at the stop.
+        np.testing.assert_array_equal(backend.joint_positions(), [0.1] * 6)
     finally:
         server.destroy()

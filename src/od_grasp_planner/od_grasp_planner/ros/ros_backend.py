@@ -1,12 +1,13 @@
 """RobotBackend over ROS: the clear-table loop drives a robot through its actions and topics.
 
 Arm: /arm/execute_trajectory (ExecuteTrajectory); gripper: /gripper/command (GripperCommand);
-joint state: the latest /joint_states; observation: the first objects message stamped at or after
-the last motion's ``finished`` time in its result (so every observation was captured after the
-motion stopped, as it would be on hardware; a capture made after a goal was sent but before the
-robot started it is stale). Every wait has a deadline: a missing or dead server becomes a failed
-StepResult / GripperResult naming it, or a RobotUnavailable exception where the protocol has no
-result (joint state, observe).
+joint state: the arm's final positions in the last trajectory result (measured when it stopped),
+else the first /joint_states stamped after the last goal ended; observation: the first objects
+message stamped at or after the last motion's ``finished`` time in its result (so every
+observation was captured after the motion stopped, as it would be on hardware; a capture made
+after a goal was sent but before the robot started it is stale). Every wait has a deadline: a
+missing or dead server becomes a failed StepResult / GripperResult naming it, or a
+RobotUnavailable exception where the protocol has no result (joint state, observe).
 Must be used from a thread other than the executor threads that spin ``node``.
 """
 
@@ -68,6 +69,7 @@ class RosRobotBackend:
         self._objects: ObjectPoseArray | None = None
         self._fresh_after_ns = 0  # observations must be stamped at or after this (ROS time, ns): the last motion's end
         self._joints_after_ns = 0  # joint states must be stamped at or after this (end of the last motion)
+        self._arm_at_stop: np.ndarray | None = None  # (6,) rad from the last arm result, until the next goal
         node.create_subscription(JointState, JOINT_STATES, self._on_joints, 10, callback_group=callback_group)
         node.create_subscription(ObjectPoseArray, objects_topic, self._on_objects, LATCHED,
                                  callback_group=callback_group)
@@ -115,9 +117,13 @@ class RosRobotBackend:
 
     # --- RobotBackend ---------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
-        """Arm joints from the first /joint_states stamped after the last motion ended (fresh)."""
+        """Arm joints (rad) where the last trajectory stopped (its result's final_positions, measured
+        then: nothing moved the arm since), else from the first /joint_states stamped after the
+        last goal ended (waiting for the next message saved up to one /joint_states period per motion)."""
         deadline = time.monotonic() + self.timeouts.joint_state_max_age_s
         with self._cond:
+            if self._arm_at_stop is not None:
+                return self._arm_at_stop.copy()
             while True:
                 if self._joints is not None:
                     msg, received = self._joints
@@ -158,6 +164,9 @@ class RosRobotBackend:
         result, code, error = self._run_goal(self.arm, ARM_ACTION, goal, deadline)
         if result is None:
             return StepResult(False, error, code=code)
+        final = np.asarray(result.final_positions, dtype=float)
+        if final.shape == (6,) and np.all(np.isfinite(final)):
+            self._arm_at_stop = final
         return StepResult(bool(result.success), "" if result.success else result.message, float(result.duration),
                           RobotCode(int(result.error_code)))
 
@@ -200,6 +209,7 @@ class RosRobotBackend:
         # (a goal that times out, is cancelled or refused has no stop time; the server publishes
         # after it anyway, and an event-driven source such as ground truth publishes nothing later).
         self._fresh_after_ns = self.node.get_clock().now().nanoseconds
+        self._arm_at_stop = None
         sent = client.send_goal_async(goal)
         code, error = self._wait(sent, time.monotonic() + self.timeouts.goal_accept_s, client, name)
         if code != RobotCode.NONE:
