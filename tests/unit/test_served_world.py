@@ -52,6 +52,7 @@ def test_a_second_motion_is_refused_busy_and_a_cancel_stops_the_arm(catalogue):
                                                 _clock)
         assert (out, code, error) == (None, RobotCode.CANCELLED, "cancelled") and steps[0] == 50
         assert 0.0 < served.arm_positions[0] - rd.HOME_JOINTS[0] < 0.5  # stopped on the way
+        assert served.arm_positions == served.world.robot.joint_positions().tolist()  # read when it stopped
         assert served.motion_lock.acquire(blocking=False)  # released after the motion
         served.motion_lock.release()
         seen = []

@@ -11,6 +11,7 @@ contact caches), so only a fresh world makes a seed replay exactly what the head
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -27,6 +28,10 @@ from od_grasp_sim.scene_generation import generate_scene
 
 SETTLE_MAX_S = 2.0  # simulated seconds a loaded scene may take to come to rest
 FAST_TIME_SCALE = 1000.0  # from this time_scale on, the physics steps as fast as the CPU allows
+# The state cache is refreshed after a physics step at most this often (wall clock) during a motion,
+# and always when the motion ends: /joint_states goes out at 50 Hz, while an unpaced world steps
+# every 1-2 ms, and reading the state costs some 3 % of a step.
+STATE_PERIOD_S = 0.005
 
 
 class MotionCancelled(Exception):
@@ -61,6 +66,7 @@ class ServedWorld:
         self.sim_lock = threading.RLock()  # every pybullet call
         self.motion_lock = threading.Lock()  # one motion (or reset) at a time
         self._step_hook: Callable[[], None] | None = None  # set while a motion runs
+        self._state_read_at = 0.0  # time.monotonic() of the last state read
         self.world: BulletWorld | None = None
         self.backend: BulletBackend | None = None
         self.fresh_world(seed)
@@ -71,19 +77,25 @@ class ServedWorld:
         return (np.concatenate([r.joint_positions(), r.finger_positions()]),
                 np.concatenate([r.joint_velocities(), r.finger_velocities()]))
 
-    def _after_step(self) -> None:
+    def _refresh_state(self) -> None:
         self.state = self._read_state()
+        self._state_read_at = time.monotonic()
+
+    def _after_step(self) -> None:
+        if time.monotonic() - self._state_read_at >= STATE_PERIOD_S:
+            self._refresh_state()
         if self._step_hook is not None:
             self._step_hook()
 
     @property
     def arm_positions(self) -> list[float]:
-        """The arm's 6 joint positions (rad) at the last physics step."""
+        """The arm's 6 joint positions (rad): at the end of the last motion, during one at most
+        STATE_PERIOD_S old."""
         return self.state[0][:6].tolist()
 
     @property
     def gripper_width_m(self) -> float:
-        """The opening between the fingers (m) at the last physics step."""
+        """The opening between the fingers (m), as fresh as arm_positions."""
         return float(rd.MAX_OPENING_M - self.state[0][6:].sum())
 
     # --- worlds and resets ----------------------------------------------------------------------
@@ -95,7 +107,7 @@ class ServedWorld:
             self.world = BulletWorld(self.catalogue, gui=self.gui, seed=seed)
             self.world.set_joint_positions(rd.HOME_JOINTS)
             self.backend = BulletBackend(_SteppedWorld(self.world, self._after_step))
-            self.state = self._read_state()
+            self._refresh_state()
 
     def drop(self, num_objects: int, seed: int) -> Scene:
         """A fresh world with ``num_objects`` dropped as od-bench drops scene index 0 of ``seed``
@@ -148,6 +160,7 @@ class ServedWorld:
                     out, code, error = None, RobotCode.INVALID_GOAL, str(exc)
                 finally:
                     self._step_hook = None
+                    self._refresh_state()  # where the motion left the robot, exactly
                     finished = now()
             return out, code, error, finished
         finally:
