@@ -188,7 +188,7 @@ class RosRobotBackend:
         """(NONE, '') when the future completed; else why not (deadline, server gone, cancel requested)."""
         last_check = time.monotonic()
         while not future.done():  # polled: a done-callback would need the (possibly busy) executor
-            time.sleep(0.005)
+            time.sleep(0.001)  # 1 ms: a pick waits on some 16 futures (as ServicePlanner polls)
             now = time.monotonic()
             if now > deadline:
                 return RobotCode.TIMEOUT, f"{name} did not answer within its deadline"
