@@ -24,6 +24,7 @@ class ErrorCode(IntEnum):
     NO_OBJECTS = 5  # nothing on the table to plan for
     MISSING_INPUT = 6  # no objects / joint states received yet, or stale
     BUSY = 7  # another request of this kind is running
+    DEADLINE_PASSED = 8  # the request's deadline passed before (or while) it was planned
     # Planning outcomes.
     NO_FEASIBLE_GRASP = 10  # every candidate tried failed (or was out of reach)
     OUT_OF_REACH = 11  # no IK solution within the joint limits

@@ -46,6 +46,7 @@ from od_grasp_planner.order_search import plan_order
 from od_grasp_planner.outcomes import ErrorCode, InvalidInput
 from od_grasp_planner.pick_motions import MotionParams
 from od_grasp_planner.plan_types import GraspCandidate, PickPlan, TablePlan
+from od_grasp_planner.planning_deadline import NO_DEADLINE, CandidatesUntil, Deadline
 from od_grasp_planner.robot_description import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER
 from od_grasp_planner.scene_files import Scene
 from od_grasp_planner.support_relations import support_matrix
@@ -145,15 +146,19 @@ def plan_table(
     start_q: np.ndarray,
     context: PlannerContext,
     excluded_grasps: set[tuple[str, int]] | frozenset = frozenset(),
+    deadline: Deadline = NO_DEADLINE,
 ) -> TablePlan:
     """Plan the next grasp for ``scene`` with ``method`` ("od" or "gr") from joints ``start_q`` (rad).
 
     ``excluded_grasps`` holds (object name, grasp id) pairs not to try again (e.g. grasps that
-    failed in execution); they still count in the obstruction analysis.
+    failed in execution); they still count in the obstruction analysis. ``deadline``
+    (planning_deadline.py) is checked before each stage and between trials; the order search's
+    budget is capped at the time left.
 
     Returns:
         TablePlan: code NONE with ``pick`` (grasp, "pregrasp" and "approach" timed at
-        params.motion.speed_fraction), NO_OBJECTS, or NO_FEASIBLE_GRASP with the reason.
+        params.motion.speed_fraction), NO_OBJECTS, NO_FEASIBLE_GRASP with the reason, or
+        DEADLINE_PASSED (the stage or the number of trials it stopped at).
     Raises:
         InvalidInput (a ValueError): unknown method (INVALID_REQUEST), an object missing from the
             catalogue (UNKNOWN_OBJECT), a non-finite pose (INVALID_POSE) or start (INVALID_START_STATE).
@@ -164,11 +169,15 @@ def plan_table(
     if not scene.objects:
         plan.code, plan.reason = ErrorCode.NO_OBJECTS, "no objects on the table"
         return plan
+    if deadline.passed():
+        return _deadline_passed(plan, "before planning", t_start)
 
     t0 = time.perf_counter()
     candidates = select_candidates(scene, context.catalogue, context.database)
     plan.timings_s["candidates"] = time.perf_counter() - t0
     plan.num_candidates = len(candidates)
+    if deadline.passed():
+        return _deadline_passed(plan, "after the candidates", t_start)
 
     if method == "od":
         t0 = time.perf_counter()
@@ -181,8 +190,10 @@ def plan_table(
         matrix[:, :n] = np.maximum(matrix[:, :n], plan.support)
         plan.matrix = matrix
         plan.timings_s["obstruction"] = time.perf_counter() - t0
+        if deadline.passed():
+            return _deadline_passed(plan, "after the obstruction analysis", t_start)
         t0 = time.perf_counter()
-        order = plan_order(matrix, time_limit_s=context.params.order_time_limit_s)
+        order = plan_order(matrix, time_limit_s=deadline.cap_s(context.params.order_time_limit_s))
         plan.timings_s["order"] = time.perf_counter() - t0
         plan.order = [scene.names[i] for i in order.order]
         plan.order_cost, plan.order_optimal = float(order.cost), bool(order.optimal)
@@ -191,8 +202,10 @@ def plan_table(
         attempts = sorted(candidates, key=lambda c: c.score, reverse=True)
     attempts = [c for c in attempts if (c.object_name, c.grasp_id) not in excluded_grasps]
     clear = closing_region_clear(attempts, scene, context.catalogue)
-    attempts = [c for c, ok in zip(attempts, clear, strict=True) if ok]
+    attempts = CandidatesUntil((c for c, ok in zip(attempts, clear, strict=True) if ok), deadline)
     plan.candidates = candidates
+    if deadline.passed():
+        return _deadline_passed(plan, "before the configuration planning", t_start)
 
     t0 = time.perf_counter()
     context.collision_model.set_scene(scene)
@@ -211,6 +224,10 @@ def plan_table(
                              plan.unreachable, {"configuration": plan.timings_s["configuration"]})
         c = result.candidate
         plan.reason = f"grasp {c.object_name} (grasp {c.grasp_id}) after {result.trials} trials"
+    elif attempts.stopped:
+        plan.code = ErrorCode.DEADLINE_PASSED
+        plan.reason = (f"deadline passed after {result.trials} trials, none feasible "
+                       f"({len(attempts)} candidates)")
     elif plan.rejected:
         plan.code = ErrorCode.FALL_PREDICTED
         plan.reason = (f"no safe grasp among {len(attempts)} candidates: {len(plan.rejected)} feasible picks "
@@ -220,6 +237,12 @@ def plan_table(
         plan.reason = f"no feasible grasp among {len(attempts)} candidates: {result.reason}"
     if plan.rejected and result.success:
         plan.reason += f"; {len(plan.rejected)} picks rejected before it (predicted falls)"
+    plan.timings_s["total"] = time.perf_counter() - t_start
+    return plan
+
+
+def _deadline_passed(plan: TablePlan, when: str, t_start: float) -> TablePlan:
+    plan.code, plan.reason = ErrorCode.DEADLINE_PASSED, f"deadline passed {when}"
     plan.timings_s["total"] = time.perf_counter() - t_start
     return plan
 

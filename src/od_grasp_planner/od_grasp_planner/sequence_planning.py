@@ -29,6 +29,7 @@ from od_grasp_planner.pick_motions import plan_after_grasp, plan_motion
 from od_grasp_planner.pipeline import PlannerContext, check_inputs, plan_table
 from od_grasp_planner.plan_types import STAGES, LeftObject, PickPlan, TablePlan
 from od_grasp_planner.planner_interface import MotionKind, MotionRequest, MotionResult
+from od_grasp_planner.planning_deadline import NO_DEADLINE, Deadline
 from od_grasp_planner.scene_files import Scene
 
 MAX_POST_GRASP_FAILURES = 6
@@ -66,14 +67,16 @@ def _add(total: dict[str, float], step: dict[str, float]) -> None:
 def plan_sequence(
     scene: Scene, method: str, start_q: np.ndarray, context: PlannerContext,
     excluded_grasps: set[tuple[str, int]] | frozenset = frozenset(), params: SequenceParams | None = None,
+    deadline: Deadline = NO_DEADLINE,
 ) -> TablePlan:
     """The whole-table plan (see the module docstring).
 
     Returns:
         TablePlan of the first step (matrix, order, candidates, attempts of the full table) with
         ``sequence`` (PickPlans in execution order, ``pick`` = the first), ``left`` (objects with
-        no feasible grasp, with codes), trials summed over all steps; code NONE when at least one
-        pick was planned, else the first step's code.
+        no feasible grasp, with codes; DEADLINE_PASSED for those not planned before ``deadline``),
+        trials summed over all steps; code NONE when at least one pick was planned, else the first
+        step's code.
     Raises:
         InvalidInput: as pipeline.plan_table.
     """
@@ -86,7 +89,7 @@ def plan_sequence(
     trials = unreachable = failures = 0
     while predicted.objects:
         t_object = time.perf_counter()
-        step = plan_table(predicted, method, q, context, excluded_grasps=excluded)
+        step = plan_table(predicted, method, q, context, excluded_grasps=excluded, deadline=deadline)
         _add(timings, step.timings_s)
         trials, unreachable = trials + step.trials, unreachable + step.unreachable
         if result is None:
@@ -112,7 +115,7 @@ def plan_sequence(
         result.sequence.append(pick)
         predicted, q = predicted.without(pick.object_name), pick.motions["carry"].end
     if result is None:  # an empty table
-        return plan_table(scene, method, start_q, context, excluded_grasps=excluded)
+        return plan_table(scene, method, start_q, context, excluded_grasps=excluded, deadline=deadline)
     if result.sequence:
         home = _motion(context, MotionRequest(MotionKind.HOME, q, predicted))
         if home.success and home.trajectory is not None:
