@@ -117,3 +117,48 @@ def test_concurrent_plan_callers_are_served_in_turn_without_starving_the_planner
     for k, t in enumerate(sorted(done_s)):
         assert t <= (k + 1) * max(single_s, 0.5) * 4 + 5.0, (k, t, single_s, sorted(done_s))
     print(f"single {single_s:.2f} s; concurrent answers at {[round(t, 2) for t in sorted(done_s)]} s")
+
+
+def test_a_queued_plan_request_past_its_deadline_is_answered_without_planning(graph, client_node):
+    """Requests may carry a deadline (issue 13): queued behind a whole-table plan, a request whose
+    deadline passes while it waits is answered DEADLINE_PASSED without being planned; a whole-table
+    plan stops at its deadline with the picks planned so far; the planner keeps serving."""
+    import time
+
+    from rclpy.duration import Duration
+
+    from od_grasp_planner.outcomes import ErrorCode
+    from od_grasp_planner.ros.demo import wait_future
+    from od_interfaces_py.srv import PlanClearTable
+
+    def in_s(seconds: float):
+        return (client_node.get_clock().now() + Duration(nanoseconds=int(seconds * 1e9))).to_msg()
+
+    assert _reset(client_node, graph, objects=6, seed=0).success
+    clients = [client_node.create_client(PlanClearTable, "/od/plan_clear_table") for _ in range(3)]
+    try:
+        assert all(c.wait_for_service(timeout_sec=10.0) for c in clients)
+        t0 = time.monotonic()
+        whole = clients[0].call_async(PlanClearTable.Request(method="od", whole_table=True))
+        time.sleep(0.3)  # the whole-table plan is being planned: the next two queue behind it
+        late = clients[1].call_async(PlanClearTable.Request(method="od", deadline=in_s(0.5)))
+        plain = clients[2].call_async(PlanClearTable.Request(method="gr"))
+        whole, late, plain = (wait_future(f, 120.0) for f in (whole, late, plain))
+        whole_s = time.monotonic() - t0
+        assert whole.success and len(whole.plan.sequence) >= 2, whole.message
+        assert whole_s > 1.0, f"the whole-table plan took {whole_s:.2f} s: nothing was queued behind it"
+        assert late.error_code == ErrorCode.DEADLINE_PASSED and "not planned" in late.message, late.message
+        assert not late.success and len(late.plan.order) == 0
+        assert plain.success, plain.message
+
+        t0 = time.monotonic()
+        cut = wait_future(clients[0].call_async(PlanClearTable.Request(method="od", whole_table=True,
+                                                                       deadline=in_s(0.4))), 60.0)
+        cut_s = time.monotonic() - t0
+        assert len(cut.plan.sequence) < len(whole.plan.sequence), (cut.message, cut_s)
+        assert cut_s < whole_s, (cut_s, whole_s)
+        print(f"whole-table plan {whole_s:.2f} s ({len(whole.plan.sequence)} picks); with a 0.4 s deadline "
+              f"{cut_s:.2f} s ({len(cut.plan.sequence)} picks, code {cut.error_code}: {cut.message})")
+    finally:
+        for c in clients:
+            client_node.destroy_client(c)

@@ -7,6 +7,9 @@ Inputs: the latest objects (/od/sim/ground_truth when object_source = ground_tru
 request on the live table is refused with BUSY while a clear-table goal runs: that table is
 moving). Outputs: the plan in the service response and latched on /od/plan, and RViz markers on
 /od/markers. Every failure is a response with an error code and a message; the node keeps serving.
+Requests are served one at a time, in arrival order; one whose ``deadline`` has passed when its
+turn comes is answered DEADLINE_PASSED without planning, and planning stops at it between stages
+and trials (planning_deadline.py).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, planner_params
 from od_grasp_planner.ros.plan_publisher import PlanPublisher
 from od_grasp_planner.ros.qos import LATCHED
+from od_grasp_planner.ros.request_deadline import deadline_from_msg
 from od_grasp_planner.sequence_planning import plan_sequence
 from od_interfaces_py.msg import ObjectPoseArray
 from od_interfaces_py.srv import PlanClearTable, PlanMotion
@@ -79,6 +83,10 @@ def _parse_grasp(text: str) -> tuple[str, int]:
 def _refuse(response, code: ErrorCode, message: str):
     response.success, response.error_code, response.message = False, int(code), message
     return response
+
+
+def _late(deadline) -> str:
+    return f"deadline passed {-deadline.remaining_s():.2f} s before the request was served: not planned"
 
 
 class PlannerNode(Node):
@@ -168,6 +176,9 @@ class PlannerNode(Node):
         if request.method not in METHODS:
             return _refuse(response, ErrorCode.INVALID_REQUEST,
                            f"unknown method {request.method!r}; expected one of {', '.join(METHODS)}")
+        deadline = deadline_from_msg(request.deadline, self.get_clock())
+        if deadline.passed():  # issue 13: a request that waited in the queue past its deadline is not planned
+            return _refuse(response, ErrorCode.DEADLINE_PASSED, _late(deadline))
         if request.whole_table and not request.use_given_objects and self._goal_active:
             return _refuse(response, ErrorCode.BUSY, "busy: a clear-table goal is running and the table is moving; "
                            "ask for a whole-table plan of given objects, or after the goal")
@@ -177,7 +188,8 @@ class PlannerNode(Node):
             with self._lock:
                 self._apply_params()
                 planner = plan_sequence if request.whole_table else plan_table
-                plan = planner(scene, request.method, start_q, self.planner, excluded_grasps=excluded)
+                plan = planner(scene, request.method, start_q, self.planner, excluded_grasps=excluded,
+                               deadline=deadline)
         except ValueError as exc:  # InvalidInput carries its code; any other bad value is a bad request
             self.get_logger().warning(f"cannot plan: {exc}")
             return _refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan: {exc}")
@@ -188,6 +200,9 @@ class PlannerNode(Node):
         return response
 
     def _plan_motion(self, request: PlanMotion.Request, response: PlanMotion.Response) -> PlanMotion.Response:
+        deadline = deadline_from_msg(request.deadline, self.get_clock())
+        if deadline.passed():
+            return _refuse(response, ErrorCode.DEADLINE_PASSED, _late(deadline))
         try:
             motion = pc.msg_to_motion_request(request, self.planner.catalogue)
             with self._lock:
