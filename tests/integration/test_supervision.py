@@ -133,3 +133,44 @@ def test_fail_fast_stops_the_graph_at_the_first_death(tmp_path, ros_domain_id, c
     console = (tmp_path / "bringup.out").read_text()
     assert "sim_node died; gave up after 0 restarts: sim_node exited with code -9" in console, console
 
+
+
+def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is_served(tmp_path, ros_domain_id,
+                                                                                          client_node):
+    """kill -9 of planner_node at the second pick's approach of a 3-object goal: the goal used to
+    wait the plan service's 60 s; now it aborts PLANNER_UNAVAILABLE within seconds naming
+    planner_node, keeping the first pick; after od-bringup's restart a new goal clears the table."""
+    from action_msgs.msg import GoalStatus
+
+    from od_grasp_planner.outcomes import ErrorCode
+    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
+
+    diagnostics = Diagnostics(client_node)
+    proc, log = _start_bringup(tmp_path, ros_domain_id)
+    client = SimpleNamespace(node=client_node)
+    killed_at: list[float] = []
+    try:
+        status = diagnostics.wait(lambda d: all(_running(n, 0)(d) for n in ("sim_node", "planner_node")), 90.0)
+        planner_pid = int(status["od-bringup: planner_node"]["pid"])
+        assert reset_scene(client, 3, 1, timeout_s=30.0).success
+
+        def on_feedback(msg) -> None:
+            f = msg.feedback
+            if not killed_at and f.stage == "approach" and f.picked_count >= 1:
+                os.kill(planner_pid, signal.SIGKILL)
+                killed_at.append(time.monotonic())
+
+        accepted, state, result = clear_table_goal(client, "od", feedback=on_feedback, timeout_s=120.0)
+        ended = time.monotonic()
+        assert accepted and killed_at, "the goal ended before its second approach"
+        assert state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.PLANNER_UNAVAILABLE, result
+        assert ended - killed_at[0] < 20.0, f"the goal ended {ended - killed_at[0]:.1f} s after the kill"
+        assert "planner_node" in result.message, result.message
+        assert len(result.picked) >= 1 and result.trials >= 1, result  # the first pick is kept
+
+        diagnostics.wait(_running("planner_node", 1), 60.0)
+        assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
+        accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
+        assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
+    finally:
+        _stop(proc, log)

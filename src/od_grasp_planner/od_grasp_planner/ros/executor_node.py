@@ -7,7 +7,10 @@ process holds no collision model and no motion planner. One goal at a time (a se
 rejected while one runs); cancel is honoured between stages; max_picks stops the run after that
 many picks. The result carries the loop's error code; anything missing (a server, a topic, a dead
 node) ends the goal with ROBOT_UNAVAILABLE / PLANNER_UNAVAILABLE and a message naming it, and the
-node keeps serving.
+node keeps serving. planner_node dying during a plan call is seen within about a second
+(server_watch.py: od-bringup's /diagnostics, or the graph) instead of after plan_timeout_s; the
+result keeps the picks, falls and trials made before. Plan requests carry plan_timeout_s as their
+deadline (DEADLINE_PASSED when the planner could not plan in time).
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from od_grasp_planner.plan_types import STAGES
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
-from od_grasp_planner.ros.service_planner import PlannerUnavailable, ServicePlanner
+from od_grasp_planner.ros.server_watch import ServerWatch, wait_until_up
+from od_grasp_planner.ros.service_planner import PlanDeadlinePassed, PlannerUnavailable, ServicePlanner
 from od_interfaces_py.action import ClearTable
 
 OBJECT_TOPICS = {"ground_truth": "/od/sim/ground_truth", "perception": "/od/objects"}
@@ -79,7 +83,8 @@ class ExecutorNode(Node):
         self._active = False  # a goal was accepted and has not ended
         group = ReentrantCallbackGroup()
         self.backend = RosRobotBackend(self, OBJECT_TOPICS[self.params.object_source], group)
-        self.service_planner = ServicePlanner(self, group)
+        self.planner_watch = ServerWatch(self, "planner_node", group)  # a dead planner ends the goal at once
+        self.service_planner = ServicePlanner(self, group, watch=self.planner_watch)
         self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
                                     goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -136,9 +141,11 @@ class ExecutorNode(Node):
             result.error_code = ErrorCode.ROBOT_UNAVAILABLE
             return self._end(goal_handle, result, "cannot start: missing " + ", ".join(missing), "abort")
         self.service_planner.timeout_s = p.plan_timeout_s
-        if not self.service_planner.available(p.server_wait_s):
+        down = wait_until_up(self.planner_watch, p.server_wait_s)
+        if down or not self.service_planner.available(p.server_wait_s):
             result.error_code = ErrorCode.PLANNER_UNAVAILABLE
-            return self._end(goal_handle, result, "cannot start: planner_node's services are missing", "abort")
+            return self._end(goal_handle, result, f"cannot start: {down or 'planner_node services are missing'}",
+                             "abort")
         if p.object_source == "perception":
             b.expect_new_observation()  # perceived objects lag the table: plan on a capture made from now on
         loop = replace(ClearTableParams(), lift_m=p.lift_m, replan=p.replan, change_tolerance_m=p.change_tolerance_m)
@@ -152,9 +159,9 @@ class ExecutorNode(Node):
                 result.failed_grasps, result.trials = partial.failed_grasps, partial.trials
             missing = b.missing()
             detail = f" (missing now: {', '.join(missing)})" if missing else ""
-            result.error_code = {RobotUnavailable: ErrorCode.ROBOT_UNAVAILABLE,
-                                 PlannerUnavailable: ErrorCode.PLANNER_UNAVAILABLE}.get(type(exc),
-                                                                                        ErrorCode.INVALID_REQUEST)
+            codes = {RobotUnavailable: ErrorCode.ROBOT_UNAVAILABLE, PlannerUnavailable: ErrorCode.PLANNER_UNAVAILABLE,
+                     PlanDeadlinePassed: ErrorCode.DEADLINE_PASSED}
+            result.error_code = codes.get(type(exc), ErrorCode.INVALID_REQUEST)
             return self._end(goal_handle, result, f"aborted: {exc}{detail}", "abort")
         result.error_code = int(run.code)
         result.success, result.picked, result.fallen, result.aborted = run.success, run.picked, run.fallen, run.aborted

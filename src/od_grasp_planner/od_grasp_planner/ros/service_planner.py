@@ -13,23 +13,35 @@ import time
 import numpy as np
 from rclpy.node import Node
 
+from od_grasp_planner.outcomes import ErrorCode
 from od_grasp_planner.plan_types import TablePlan
 from od_grasp_planner.planner_interface import MotionRequest, MotionResult
 from od_grasp_planner.ros import msg_conversions as mc
 from od_grasp_planner.ros import plan_conversions as pc
+from od_grasp_planner.ros.request_deadline import deadline_to_msg
 from od_interfaces_py.srv import PlanClearTable, PlanMotion
 
 PLAN_SERVICE = "/od/plan_clear_table"
 MOTION_SERVICE = "/od/plan_motion"
 
 
+ANSWER_GRACE_S = 2.0  # waited past the request's deadline for the planner's DEADLINE_PASSED answer
+
+
 class PlannerUnavailable(RuntimeError):
-    """A planning service is missing or did not answer in time."""
+    """A planning service is missing, its node died while planning, or it did not answer in time."""
+
+
+class PlanDeadlinePassed(PlannerUnavailable):
+    """The planner answered DEADLINE_PASSED: it could not plan within the request's deadline."""
 
 
 class ServicePlanner:
-    def __init__(self, node: Node, callback_group=None, timeout_s: float = 60.0):
-        self.timeout_s = timeout_s
+    """``timeout_s``: each request's deadline (sent with it, so the planner drops a late one).
+    ``watch`` (server_watch.ServerWatch, optional): ends a wait at once when planner_node dies."""
+
+    def __init__(self, node: Node, callback_group=None, timeout_s: float = 60.0, watch=None):
+        self.node, self.timeout_s, self.watch = node, timeout_s, watch
         self.table_client = node.create_client(PlanClearTable, PLAN_SERVICE, callback_group=callback_group)
         self.motion_client = node.create_client(PlanMotion, MOTION_SERVICE, callback_group=callback_group)
 
@@ -43,14 +55,24 @@ class ServicePlanner:
     def _call(self, client, service: str, request):
         if not client.service_is_ready():
             raise PlannerUnavailable(f"planning service {service} is not available (is planner_node running?)")
+        request.deadline = deadline_to_msg(self.node.get_clock(), self.timeout_s)
+        sent = self.watch.sent(service) if self.watch is not None else None
         future = client.call_async(request)
-        deadline = time.monotonic() + self.timeout_s
+        deadline, next_look = time.monotonic() + self.timeout_s + ANSWER_GRACE_S, time.monotonic() + 0.2
         while not future.done() and time.monotonic() < deadline:
             time.sleep(0.001)
+            if sent is not None and time.monotonic() > next_look and not future.done():
+                next_look = time.monotonic() + 0.2
+                if why := self.watch.lost(sent):  # issue 13: a dead planner never answers; do not wait it out
+                    client.remove_pending_request(future)
+                    raise PlannerUnavailable(f"{why}: the {service} request is lost")
         if not future.done():
             client.remove_pending_request(future)
             raise PlannerUnavailable(f"planning service {service} did not answer within {self.timeout_s:.0f} s")
-        return future.result()
+        response = future.result()
+        if response.error_code == ErrorCode.DEADLINE_PASSED:
+            raise PlanDeadlinePassed(f"{service}: {response.message} (deadline {self.timeout_s:.0f} s)")
+        return response
 
     def plan_table(self, scene, method: str, start_q: np.ndarray, excluded_grasps=frozenset(),
                    whole_table: bool = False) -> TablePlan:

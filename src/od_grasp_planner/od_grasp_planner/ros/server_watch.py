@@ -1,0 +1,96 @@
+"""Did the node serving a request die while the caller waits for the answer? (issue 13)
+
+A request sent to a server whose process dies is never answered, and a SIGKILLed server's
+endpoints stay on the ROS graph until their DDS lease expires, so ``service_is_ready`` goes on
+saying yes (a goal that lost planner_node used to wait the plan service's 60 s). Two signs,
+checked while the caller waits:
+
+- od-bringup's /diagnostics (graph_diagnostics.py): the node's status is not "running", or its
+  pid changed since the request was sent. The supervisor looks every 0.2 s and publishes a change
+  at once, so this is seen within about half a second.
+- the graph, for a graph without od-bringup: every reply writer of the service seen when the
+  request was sent has left (its lease expired), or a new one appeared (a restarted server: the
+  request went to the old one).
+
+Without either sign the caller's own deadline still ends the wait.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from od_grasp_planner.ros.graph_diagnostics import DIAGNOSTICS_TOPIC
+
+
+@dataclass(frozen=True)
+class Sent:
+    """What served ``service`` when a request was sent: reply writer ids, the supervisor's pid."""
+
+    service: str
+    writers: frozenset[tuple[int, ...]]
+    pid: str | None
+
+
+class ServerWatch:
+    """Watches ``node_name`` (the node serving the services) for the caller's requests."""
+
+    def __init__(self, node: Node, node_name: str, callback_group=None):
+        self.node, self.node_name = node, node_name
+        self._key = f"od-bringup: {node_name}"
+        self._lock = threading.Lock()
+        self._status: dict[str, str] | None = None  # the supervisor's last word on the node (None: no supervisor)
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 10,
+                                 callback_group=callback_group)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == self._key:
+                with self._lock:
+                    self._status = {"message": status.message, **{kv.key: kv.value for kv in status.values}}
+
+    def _writers(self, service: str) -> frozenset[tuple[int, ...]]:
+        infos = self.node.get_publishers_info_by_topic(f"rr{service}Reply", no_mangle=True)
+        return frozenset(tuple(i.endpoint_gid) for i in infos)
+
+    def down(self) -> str:
+        """Why the supervisor says the node is not running now ('' when it runs or nobody says)."""
+        with self._lock:
+            status = self._status
+        if status is None or status.get("state") == "running":
+            return ""
+        return f"{self.node_name} is down (od-bringup: {status['message']})"
+
+    def sent(self, service: str) -> Sent:
+        """Call right before sending a request to ``service``."""
+        with self._lock:
+            pid = None if self._status is None else self._status.get("pid") or None
+        return Sent(service, self._writers(service), pid)
+
+    def lost(self, sent: Sent) -> str:
+        """Why the request ``sent`` can no longer be answered ('' while it can)."""
+        if down := self.down():
+            return down
+        with self._lock:
+            pid = None if self._status is None else self._status.get("pid") or None
+        if sent.pid is not None and pid is not None and pid != sent.pid:
+            return f"{self.node_name} was restarted (pid {sent.pid} -> {pid}) after the request was sent"
+        writers = self._writers(sent.service)
+        if sent.writers and not (sent.writers & writers):
+            return f"the server of {sent.service} left the graph ({self.node_name} died?)"
+        if writers - sent.writers:
+            return f"a new server of {sent.service} appeared ({self.node_name} restarted?)"
+        return ""
+
+
+def wait_until_up(watch: ServerWatch, timeout_s: float) -> str:
+    """Wait up to ``timeout_s`` while the supervisor says the node is down (a restart pending);
+    '' once it runs, else why it is down."""
+    deadline = time.monotonic() + timeout_s
+    while (down := watch.down()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return down

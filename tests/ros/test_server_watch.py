@@ -1,0 +1,64 @@
+"""ServerWatch (issue 13): a request whose server died is known lost from od-bringup's
+/diagnostics at once, or from the graph once the dead server's reply writer left or a new one
+appeared; built from bare messages and a stand-in for the node's graph queries."""
+
+from types import SimpleNamespace
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
+from od_grasp_planner.ros.graph_diagnostics import diagnostics_msg  # noqa: E402
+from od_grasp_planner.ros.process_supervision import RESTARTING, NodeHealth  # noqa: E402
+from od_grasp_planner.ros.server_watch import ServerWatch, wait_until_up  # noqa: E402
+
+SERVICE = "/od/plan_motion"
+
+
+class GraphStandIn:
+    """The two node calls ServerWatch makes: a subscription (kept) and the reply writers' ids."""
+
+    def __init__(self):
+        self.writers: list[bytes] = [b"old"]
+        self.callback = None
+        self.topics: list[str] = []
+
+    def create_subscription(self, _type, _topic, callback, _depth, callback_group=None):
+        self.callback = callback
+
+    def get_publishers_info_by_topic(self, topic, no_mangle=False):
+        assert no_mangle
+        self.topics.append(topic)
+        return [SimpleNamespace(endpoint_gid=list(w)) for w in self.writers]
+
+
+def _say(node, **health) -> None:
+    node.callback(diagnostics_msg([NodeHealth("planner_node", **health), NodeHealth("sim_node", pid=1)], 5))
+
+
+def test_the_supervisor_reports_a_death_and_a_restart():
+    node = GraphStandIn()
+    watch = ServerWatch(node, "planner_node")
+    _say(node, pid=100)
+    sent = watch.sent(SERVICE)
+    assert watch.lost(sent) == "" and watch.down() == "" and node.topics[-1] == "rr/od/plan_motionReply"
+    _say(node, state=RESTARTING, restarts=0, last_exit_code=-9)
+    assert watch.lost(sent) == "planner_node is down (od-bringup: died (exit code -9); restart 1 of 5 pending)"
+    assert wait_until_up(watch, 0.0) == watch.down() != ""
+    _say(node, pid=200, restarts=1)  # restarted before the caller looked
+    assert watch.lost(sent) == "planner_node was restarted (pid 100 -> 200) after the request was sent"
+    assert watch.lost(watch.sent(SERVICE)) == "" and wait_until_up(watch, 0.0) == ""
+
+
+def test_without_a_supervisor_the_graph_tells():
+    node = GraphStandIn()
+    watch = ServerWatch(node, "planner_node")
+    node.callback(DiagnosticArray())  # diagnostics of other nodes only
+    sent = watch.sent(SERVICE)
+    assert watch.lost(sent) == ""
+    node.writers = [b"old", b"new"]
+    assert watch.lost(sent) == f"a new server of {SERVICE} appeared (planner_node restarted?)"
+    node.writers = []
+    assert watch.lost(sent) == f"the server of {SERVICE} left the graph (planner_node died?)"
