@@ -35,6 +35,7 @@ from od_grasp_planner.ros.graph_readiness import wait_until
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec, planner_params
 from od_grasp_planner.ros.plan_publisher import PlanPublisher
+from od_grasp_planner.ros.planner_requests import late_message, parse_grasp, refuse
 from od_grasp_planner.ros.qos import LATCHED
 from od_grasp_planner.ros.request_deadline import deadline_from_msg
 from od_grasp_planner.sequence_planning import plan_sequence
@@ -71,22 +72,6 @@ PARAMS = (
     ParamSpec("publish_markers", True, "publish /od/markers after each plan"),
     ParamSpec("max_marker_candidates", 300, "candidate arrows drawn at most", (0, 10000)),
 )
-
-
-def _parse_grasp(text: str) -> tuple[str, int]:
-    name, _, gid = text.rpartition("/")
-    if not name or not (gid.isascii() and gid.isdecimal()):  # "leshi/²" passed isdigit, then int() failed
-        raise InvalidInput(ErrorCode.INVALID_REQUEST, f"excluded grasp {text!r} is not 'object_name/grasp_id'")
-    return name, int(gid)
-
-
-def _refuse(response, code: ErrorCode, message: str):
-    response.success, response.error_code, response.message = False, int(code), message
-    return response
-
-
-def _late(deadline) -> str:
-    return f"deadline passed {-deadline.remaining_s():.2f} s before the request was served: not planned"
 
 
 class PlannerNode(Node):
@@ -138,7 +123,7 @@ class PlannerNode(Node):
     def _inputs(self, request: PlanClearTable.Request):
         """(scene, start joints, excluded grasps), or InvalidInput saying what is missing, stale or invalid."""
         p = self.params
-        excluded = {_parse_grasp(g) for g in request.excluded_grasps}
+        excluded = {parse_grasp(g) for g in request.excluded_grasps}
         if request.use_given_objects:
             objects, t_obj = request.objects, time.monotonic()
         elif self._objects is None:
@@ -174,13 +159,13 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         response.plan.method, response.plan.header.stamp, response.plan.header.frame_id = request.method, stamp, "world"
         if request.method not in METHODS:
-            return _refuse(response, ErrorCode.INVALID_REQUEST,
+            return refuse(response, ErrorCode.INVALID_REQUEST,
                            f"unknown method {request.method!r}; expected one of {', '.join(METHODS)}")
         deadline = deadline_from_msg(request.deadline, self.get_clock())
         if deadline.passed():  # issue 13: a request that waited in the queue past its deadline is not planned
-            return _refuse(response, ErrorCode.DEADLINE_PASSED, _late(deadline))
+            return refuse(response, ErrorCode.DEADLINE_PASSED, late_message(deadline))
         if request.whole_table and not request.use_given_objects and self._goal_active:
-            return _refuse(response, ErrorCode.BUSY, "busy: a clear-table goal is running and the table is moving; "
+            return refuse(response, ErrorCode.BUSY, "busy: a clear-table goal is running and the table is moving; "
                            "ask for a whole-table plan of given objects, or after the goal")
         try:
             self._await_first_inputs(request)
@@ -192,7 +177,7 @@ class PlannerNode(Node):
                                deadline=deadline)
         except ValueError as exc:  # InvalidInput carries its code; any other bad value is a bad request
             self.get_logger().warning(f"cannot plan: {exc}")
-            return _refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan: {exc}")
+            return refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan: {exc}")
         response.plan = pc.plan_to_msg(plan, stamp)
         response.success, response.error_code, response.message = plan.success, int(plan.code), plan.reason
         self.publisher.publish(response.plan, scene, plan, bool(self.params.publish_markers))
@@ -202,7 +187,7 @@ class PlannerNode(Node):
     def _plan_motion(self, request: PlanMotion.Request, response: PlanMotion.Response) -> PlanMotion.Response:
         deadline = deadline_from_msg(request.deadline, self.get_clock())
         if deadline.passed():
-            return _refuse(response, ErrorCode.DEADLINE_PASSED, _late(deadline))
+            return refuse(response, ErrorCode.DEADLINE_PASSED, late_message(deadline))
         try:
             motion = pc.msg_to_motion_request(request, self.planner.catalogue)
             with self._lock:
@@ -211,7 +196,7 @@ class PlannerNode(Node):
                 result = plan_motion(motion, self.planner.collision_model, p.configuration, p.motion)
         except ValueError as exc:
             self.get_logger().warning(f"cannot plan the motion: {exc}")
-            return _refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan the motion: {exc}")
+            return refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan the motion: {exc}")
         return pc.motion_result_to_msg(result, response)
 
     def close(self) -> None:

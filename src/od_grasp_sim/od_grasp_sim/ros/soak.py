@@ -3,14 +3,16 @@
     python -m od_grasp_sim.ros.soak --goals 200 --seed 0 [--perception] [--out soak.json]
 
 Brings the graph up under od-bringup's supervision (killed nodes are restarted), then for each
-goal: a random table (2..4 objects, random seed), a random method (od / gr) and one of: a plain
-goal; a goal cancelled at its second pick's approach; sim_node or planner_node killed (SIGKILL)
-at its second pick's approach; (with --perception) one all-NaN cloud injected as the goal starts. Every goal
-must get a result; soak_checks.goal_problems compares it with the simulator's ground truth.
-Reports per goal, then the totals: results received, results matching ground truth, the memory
-(RSS) growth of every node process that lived from the end of the warm-up goals to the last goal,
-and the Fast DDS shared-memory files left in /dev/shm after the graph stopped (that no live
-process holds and that were not there before the soak: the machine may be shared).
+goal: a random table (``--objects`` 2..4 by default, random seed), a random method (od / gr) and one
+of: a plain goal; a goal cancelled at its second pick's approach; sim_node or planner_node killed
+(SIGKILL) at its second pick's approach; (with --perception) an all-NaN cloud injected as the goal
+starts and again at its second pick's approach. Every goal must get a result;
+soak_checks.goal_problems compares it with the simulator's ground truth. Reports per goal (and,
+with --out, one JSON line per goal in OUT.jsonl as it ends), then the totals: results received,
+results matching ground truth, the memory (RSS) growth of every node process incarnation
+(soak_memory.py: a restarted node is a new process), the time from each kill to its goal's
+result, and the Fast DDS shared-memory files left in /dev/shm after the graph stopped (that no
+live process holds and that were not there before the soak: the machine may be shared).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from od_grasp_planner.ros.demo import GraphClient, wait_future
 from od_grasp_planner.ros.graph_supervision import GraphSupervision
 from od_grasp_planner.ros.process_supervision import RUNNING, RestartPolicy, remove_stale_shm_files
 from od_grasp_sim.soak_checks import goal_problems
+from od_grasp_sim.soak_memory import MemoryLog, rss_kib
 
 KINDS = ("plain", "cancel", "kill_sim", "kill_planner", "bad_cloud")
 WEIGHTS = {"plain": 0.55, "cancel": 0.15, "kill_sim": 0.075, "kill_planner": 0.075, "bad_cloud": 0.15}
@@ -51,19 +54,12 @@ class GoalOutcome:
     picked: list[str] = field(default_factory=list)
     fallen: list[str] = field(default_factory=list)
     trials: int = 0
+    error_code: int = 0
     event_done: bool = False
     wall_s: float = 0.0
+    event_to_result_s: float | None = None  # from the (last) cancel, kill or bad cloud to the result
     problems: list[str] = field(default_factory=list)
-
-
-def rss_kib(pid: int) -> int | None:
-    try:
-        for line in open(f"/proc/{pid}/status"):
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
+    rss_kib: dict[str, list[int | None]] = field(default_factory=dict)  # node -> [pid, VmRSS] after the goal
 
 
 def stale_shm_files() -> list[str]:
@@ -152,21 +148,29 @@ class Soak:
         restarts_before = self.supervision.supervisor.health[killed].restarts if killed else 0
         handle_box: list = []
 
+        event_at: list[float] = []
+        clouds: list[float] = []
+
         def on_feedback(msg) -> None:
             stage = msg.feedback.stage
             if outcome.event_done:
                 return
+            if outcome.kind == "bad_cloud" and not clouds:
+                clouds.append(time.monotonic())
+                self._inject_nan_cloud()  # as the goal starts
+                return
+            if not (stage == "approach" and msg.feedback.picked_count >= min(1, len(outcome.initial) - 1)):
+                return  # cancel, kill and the second cloud at the second pick's approach (the first pick is kept)
             if outcome.kind == "bad_cloud":
-                outcome.event_done = True
                 self._inject_nan_cloud()
-            elif not (stage == "approach" and msg.feedback.picked_count >= min(1, len(outcome.initial) - 1)):
-                return  # cancel and kill at the second pick's approach: the result must keep the first pick
             elif outcome.kind == "cancel" and handle_box:
-                outcome.event_done = True
                 handle_box[0].cancel_goal_async()
             elif killed:
-                outcome.event_done = True
                 os.kill(self.graph.processes[killed].pid, signal.SIGKILL)
+            else:
+                return
+            outcome.event_done = True
+            event_at.append(time.monotonic())
 
         action = self.action
         t0 = time.monotonic()
@@ -184,12 +188,14 @@ class Soak:
             outcome.status, outcome.problems = "NO RESULT", [f"no result: {exc}"]
             return outcome
         outcome.wall_s = time.monotonic() - t0
+        if event_at:
+            outcome.event_to_result_s = round(time.monotonic() - event_at[0], 2)
         names = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
                  GoalStatus.STATUS_CANCELED: "CANCELED"}
         outcome.status = names.get(result.status, str(result.status))
         r = result.result
         outcome.message, outcome.picked, outcome.fallen = r.message, list(r.picked), list(r.fallen)
-        outcome.trials = int(r.trials)
+        outcome.trials, outcome.error_code = int(r.trials), int(r.error_code)
         if killed and outcome.event_done:
             self._await_restart(killed, restarts_before)
         on_table = None if outcome.kind == "kill_sim" and outcome.event_done else self._ground_truth_after()
@@ -217,28 +223,32 @@ class Soak:
         truth = self._truth
         return None if truth is None else sorted(o.name for o in truth[0].objects)
 
-    def node_rss(self) -> dict[str, tuple[int, int | None]]:
-        return {name: (proc.pid, rss_kib(proc.pid)) for name, proc in self.graph.processes.items()}
+    def sample_memory(self, outcome: GoalOutcome, memory: MemoryLog) -> None:
+        for name, proc in self.graph.processes.items():
+            kib = rss_kib(proc.pid) if proc.pid is not None else None
+            outcome.rss_kib[name] = [proc.pid, kib]
+            memory.sample(name, proc.pid, kib)
 
 
-def plan_goals(count: int, seed: int, perception: bool, allowed: tuple[str, ...] = KINDS) -> list[GoalOutcome]:
+def plan_goals(count: int, seed: int, perception: bool, allowed: tuple[str, ...] = KINDS,
+               objects: tuple[int, int] = (2, 4)) -> list[GoalOutcome]:
     rng = np.random.default_rng(seed)
     kinds = [k for k in allowed if perception or k != "bad_cloud"]
     weights = np.array([WEIGHTS[k] for k in kinds])
     goals = []
     for k in range(count):
         kind = str(rng.choice(kinds, p=weights / weights.sum())) if k or "plain" not in kinds else "plain"
-        goals.append(GoalOutcome(k + 1, kind, str(rng.choice(["od", "gr"])), int(rng.integers(2, 5)),
-                                 int(rng.integers(0, 2**31 - 1))))
+        method, count = str(rng.choice(["od", "gr"])), int(rng.integers(objects[0], objects[1] + 1))
+        goals.append(GoalOutcome(k + 1, kind, method, count, int(rng.integers(0, 2**31 - 1))))
     return goals
 
 
-def summarise(goals: list[GoalOutcome], rss_first: dict, rss_last: dict, leftovers: list[str], wall_s: float) -> dict:
-    growth = {}
-    for name, (pid, first) in rss_first.items():
-        pid_last, last = rss_last.get(name, (None, None))
-        if pid_last == pid and first and last:
-            growth[name] = round(100.0 * (last - first) / first, 1)
+def summarise(goals: list[GoalOutcome], memory: MemoryLog, leftovers: list[str], wall_s: float) -> dict:
+    to_result = {}
+    for kind in ("cancel", "kill_sim", "kill_planner", "bad_cloud"):
+        times = sorted(g.event_to_result_s for g in goals if g.kind == kind and g.event_to_result_s is not None)
+        if times:
+            to_result[kind] = {"count": len(times), "median_s": times[len(times) // 2], "max_s": times[-1]}
     return {
         "goals": len(goals),
         "by_kind": {k: sum(g.kind == k for g in goals) for k in KINDS},
@@ -248,8 +258,9 @@ def summarise(goals: list[GoalOutcome], rss_first: dict, rss_last: dict, leftove
         "statuses": {s: sum(g.status == s for g in goals) for s in sorted({g.status for g in goals})},
         "picked": sum(len(g.picked) for g in goals), "fallen": sum(len(g.fallen) for g in goals),
         "objects": sum(len(g.initial) for g in goals),
-        "rss_growth_percent": growth, "rss_first_kib": {n: v[1] for n, v in rss_first.items()},
-        "rss_last_kib": {n: v[1] for n, v in rss_last.items()},
+        "error_codes": {str(c): sum(g.error_code == c for g in goals) for c in sorted({g.error_code for g in goals})},
+        "event_to_result": to_result,
+        "rss_growth_percent": memory.growth_percent(), "rss_incarnations": memory.report(),
         "shm_files_left": leftovers, "wall_s": round(wall_s, 1),
         "failures": [asdict(g) for g in goals if g.problems],
     }
@@ -261,17 +272,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--perception", action="store_true", help="plan on perception_node (bad clouds injected)")
     parser.add_argument("--time-scale", type=float, default=50.0)
+    parser.add_argument("--cloud-rate-hz", type=float, default=1.0,
+                        help="--perception: sim_node's periodic clouds besides those after each motion (a "
+                             "re-observation waits for a newer capture)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS, help="goal kinds to draw from")
-    parser.add_argument("--warmup", type=int, default=5, help="goals before the memory baseline is taken")
+    parser.add_argument("--warmup", type=int, default=5,
+                        help="goals of each node process before its memory baseline is taken")
+    parser.add_argument("--objects", type=int, nargs=2, default=(2, 4), metavar=("MIN", "MAX"),
+                        help="objects per random table")
     parser.add_argument("--out", help="write the summary and every goal as JSON here")
     parser.add_argument("--log-dir")
     args = parser.parse_args(argv)
     source = {"object_source": "perception"} if args.perception else {}
-    overrides = {"sim_node": {"time_scale": args.time_scale, **({"cloud_rate_hz": 2.0} if args.perception else {})},
+    clouds = {"cloud_rate_hz": args.cloud_rate_hz} if args.perception else {}
+    overrides = {"sim_node": {"time_scale": args.time_scale, **clouds},
                  "planner_node": dict(source), "executor_node": {**source, "observe_timeout_s": 15.0}}
     config = load_system_config(overrides=overrides, enable=("perception_node",) if args.perception else ())
-    goals = plan_goals(args.goals, args.seed, args.perception, tuple(args.kinds))
+    goals = plan_goals(args.goals, args.seed, args.perception, tuple(args.kinds), tuple(args.objects))
     shm_before = set(stale_shm_files())
     t0 = time.monotonic()
     graph = Bringup(config, args.domain_id, args.log_dir)
@@ -279,24 +297,28 @@ def main(argv: list[str] | None = None) -> int:
     client = GraphClient(graph.domain_id)
     soak = Soak(graph, client, args.perception)
     soak.start()
-    rss_first: dict = {}
+    memory = MemoryLog(args.warmup)
+    lines = open(f"{args.out}.jsonl", "w") if args.out else None  # noqa: SIM115 - closed below
     try:
         for goal in goals:
             soak.run_goal(goal)
-            if goal.index == min(args.warmup, len(goals)):
-                rss_first = soak.node_rss()
+            soak.sample_memory(goal, memory)
+            if lines:
+                lines.write(json.dumps(asdict(goal)) + "\n")
+                lines.flush()
             print(f"goal {goal.index}/{len(goals)} {goal.kind:<12} {goal.method} {goal.objects} objects "
                   f"(seed {goal.seed}): {goal.status} in {goal.wall_s:.1f} s, picked {goal.picked}, fallen "
                   f"{goal.fallen}: {goal.message}" + (f"; PROBLEMS: {goal.problems}" if goal.problems else ""),
                   flush=True)
-        rss_last = soak.node_rss()
     finally:
+        if lines:
+            lines.close()
         soak.stop()
         client.close()
         graph.stop()
     remove_stale_shm_files()
     leftovers = sorted(set(stale_shm_files()) - shm_before)
-    summary = summarise(goals, rss_first, rss_last, leftovers, time.monotonic() - t0)
+    summary = summarise(goals, memory, leftovers, time.monotonic() - t0)
     summary["warmup_goals"] = args.warmup
     summary["goals_detail"] = [asdict(g) for g in goals] if args.out else None
     if args.out:
