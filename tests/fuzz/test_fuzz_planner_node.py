@@ -1,7 +1,7 @@
 """planner_node under hostile plan requests (hypothesis, bounded, deterministic): NaN, inf, huge
 values, wrong lengths, unknown names, odd excluded-grasp strings ("leshi/²" leaked Python's
-"invalid literal for int()"), start joints outside the limits. Every request is answered with a
-message in the product's words and the node keeps serving."""
+"invalid literal for int()"), start joints outside the limits, deadlines past, future and extreme.
+Every request is answered with a message in the product's words and the node keeps serving."""
 
 from __future__ import annotations
 
@@ -36,9 +36,13 @@ def plan_requests(draw):
         objects.objects.append(o)
     start = draw(st.one_of(st.just([]), st.lists(NUMBER, min_size=0, max_size=8),
                            st.lists(st.sampled_from([0.0, 10.0, 100.0, -3.0, 7.0]), min_size=6, max_size=6)))
-    return PlanClearTable.Request(
+    request = PlanClearTable.Request(
         method=draw(st.sampled_from(["od", "gr", "OD", "", "astar"])), use_given_objects=draw(st.booleans()),
         objects=objects, start_joints=[float(v) for v in start], excluded_grasps=draw(st.lists(GRASPS, max_size=3)))
+    # Deadlines: none, long past, before the epoch, far future, the int32 / uint32 extremes.
+    request.deadline.sec = draw(st.sampled_from([0, 0, 1, -1, -2**31, 2**31 - 1, 2_000_000_000]))
+    request.deadline.nanosec = draw(st.sampled_from([0, 1, 999_999_999, 2**32 - 1]))
+    return request
 
 
 @pytest.fixture(scope="module")

@@ -62,3 +62,12 @@ def test_without_a_supervisor_the_graph_tells():
     assert watch.lost(sent) == f"a new server of {SERVICE} appeared (planner_node restarted?)"
     node.writers = []
     assert watch.lost(sent) == f"the server of {SERVICE} left the graph (planner_node died?)"
+
+
+def test_writers_unknown_at_the_send_are_no_sign():
+    node = GraphStandIn()
+    node.writers = []
+    watch = ServerWatch(node, "planner_node")
+    sent = watch.sent(SERVICE)
+    node.writers = [b"first"]  # discovered after the send: not a restart
+    assert watch.lost(sent) == ""

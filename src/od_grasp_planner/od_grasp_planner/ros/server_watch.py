@@ -79,8 +79,10 @@ class ServerWatch:
             pid = None if self._status is None else self._status.get("pid") or None
         if sent.pid is not None and pid is not None and pid != sent.pid:
             return f"{self.node_name} was restarted (pid {sent.pid} -> {pid}) after the request was sent"
+        if not sent.writers:  # none known at the send (discovery not there yet): nothing to compare with
+            return ""
         writers = self._writers(sent.service)
-        if sent.writers and not (sent.writers & writers):
+        if not (sent.writers & writers):
             return f"the server of {sent.service} left the graph ({self.node_name} died?)"
         if writers - sent.writers:
             return f"a new server of {sent.service} appeared ({self.node_name} restarted?)"
