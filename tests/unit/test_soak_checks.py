@@ -17,3 +17,10 @@ def test_results_that_disagree_with_ground_truth():
         "left the table without being reported picked or fallen: ['b']"]
     assert goal_problems(["a", "b"], ["a"], [], False, [], False) == []  # cancelled with b in the hand
     assert goal_problems(["a"], ["x"], [], False, None, False) == ["reported objects that were not on the table: ['x']"]
+
+
+def test_success_after_the_simulator_was_restarted_is_a_problem():
+    """Seen in the 200-goal soak: sim_node killed mid-goal and restarted before the motion's deadline;
+    the loop went on in the new, empty world and reported 'table cleared: 0 picked, 1 fallen'."""
+    assert goal_problems(["a"], [], ["a"], True, None, False) == [
+        "reported cleared although the simulator was restarted during the goal (its table is gone)"]

@@ -3,7 +3,8 @@
 For one goal: ``initial`` = objects on the table after the reset, the result's ``picked`` /
 ``fallen`` / ``aborted`` / ``success``, and ``on_table`` = ground truth after the goal ended
 (None when the simulator was restarted during the goal: its world is gone, so only the result's
-own consistency can be checked). Problems, each a sentence:
+own consistency can be checked, and success is itself a problem: the loop cannot have cleared a
+table that no longer exists). Problems, each a sentence:
 
 - a picked or fallen object that was not on the table, or one picked twice (an object may be
   both fallen and picked: the authors' rule counts one that moved more than 10 cm as fallen, and
@@ -29,6 +30,8 @@ def goal_problems(initial: Sequence[str], picked: Sequence[str], fallen: Sequenc
     if unknown := sorted((set(picked) | set(fallen)) - start):
         problems.append(f"reported objects that were not on the table: {unknown}")
     if on_table is None:
+        if success:
+            problems.append("reported cleared although the simulator was restarted during the goal (its table is gone)")
         return problems
     if still := sorted(set(picked) & set(on_table)):
         problems.append(f"reported picked but still on the table: {still}")
