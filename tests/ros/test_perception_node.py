@@ -88,8 +88,11 @@ def test_bad_clouds_give_empty_results_and_the_next_cloud_is_served(node, points
         result = node._process(msg)
         assert (result.status if result is not None else None) == status
         assert any(words in w for w in node.warnings), node.warnings
-        published = node.published.pop().objects if status is not None else []
-        assert published == [] and node.published == []
+        published = node.published.pop() if status is not None else None
+        if published is not None:  # the status says "nothing could be seen", not "an empty table"
+            assert published.objects == [] and published.status == int(status) != published.OK
+            assert words in published.message and status.name in published.message
+        assert node.published == []
     reps = -(-5_000_000 // len(points))
     big = (points[None] + np.random.default_rng(0).normal(0.0, 3e-4, (reps, 1, 3))).reshape(-1, 3)[:5_000_000]
     node.warnings.clear()
@@ -99,3 +102,13 @@ def test_bad_clouds_give_empty_results_and_the_next_cloud_is_served(node, points
     result = node._process(_cloud(points))  # FLOAT64, z y x after another field: served
     assert result.status == PerceptionStatus.OK
     assert sorted(o.name for o in node.published[-1].objects) == ["binggan", "mofang"]
+    assert node.published[-1].status == node.published[-1].OK and node.published[-1].message == ""
+
+
+def test_every_perception_status_is_an_object_array_constant_of_the_same_number():
+    from od_interfaces_py.msg import ObjectPoseArray
+    from od_perception.ros.perception_node import status_constant
+
+    for status in PerceptionStatus:
+        assert status_constant(status) == getattr(ObjectPoseArray, status.name) == int(status)
+    assert ObjectPoseArray().status == ObjectPoseArray.OK  # ground truth and old publishers: perceived

@@ -88,3 +88,32 @@ def test_a_capture_made_after_the_goal_was_sent_but_before_the_motion_is_not_an_
         assert seen.get("mofang").pose[2] == pytest.approx(0.20), "observe() gave the capture from before the motion"
     finally:
         server.destroy()
+
+
+def test_observation_problem_names_a_status_other_than_ok(spun, catalogue):
+    """observe() of a message perception_node could not perceive (status NO_TABLE) is empty, and
+    observation_problem() says why, so the executor's PlausibleObserver re-observes it."""
+    import time
+
+    from od_grasp_planner.ros.qos import LATCHED
+    from od_grasp_planner.ros.ros_backend import BackendTimeouts, RosRobotBackend
+    from od_grasp_planner.scene_files import Scene, SceneObject
+    from od_interfaces_py.msg import ObjectPoseArray
+
+    topic = "/test_backend/objects_status"
+    source = spun("fake_perception_for_backend_test")
+    pub = source.create_publisher(ObjectPoseArray, topic, LATCHED)
+    backend = RosRobotBackend(spun("backend_status_under_test"), topic, timeouts=BackendTimeouts(observe_s=5.0))
+    spun.start()
+    assert backend.observation_problem() == ""  # nothing observed yet
+    bad = ObjectPoseArray(status=ObjectPoseArray.NO_TABLE, message="no table: no horizontal plane")
+    bad.header.frame_id = "world"
+    bad.header.stamp = source.get_clock().now().to_msg()
+    pub.publish(bad)
+    assert backend.observe().names == []
+    assert backend.observation_problem() == "NO_TABLE: no table: no horizontal plane"
+    time.sleep(0.01)
+    backend.expect_new_observation()
+    scene = Scene((SceneObject("mofang", (0.6, 0.0, 0.05, 0.0, 0.0, 0.0, 1.0)),))
+    pub.publish(mc.scene_to_msg(scene, catalogue, source.get_clock().now().to_msg()))
+    assert backend.observe().names == ["mofang"] and backend.observation_problem() == ""

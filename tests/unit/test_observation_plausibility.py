@@ -25,6 +25,47 @@ def test_verdicts():
     assert not judge_observation(_scene(), three, arm_in_view=True).plausible
 
 
+def test_an_observation_that_could_not_be_perceived_is_never_plausible():
+    three = _scene("leshi", "mofang", "binggan")
+    for arm_in_view in (False, True):
+        verdict = judge_observation(_scene(), _scene(), arm_in_view=arm_in_view, problem="NO_TABLE")
+        assert not verdict.plausible and "NO_TABLE" in verdict.reason
+    assert judge_observation(_scene(), _scene(), problem="").plausible  # perceived and empty: an empty table
+    assert not judge_observation(three, three, problem="NO_VALID_POINTS").plausible
+
+
+def test_a_bad_cloud_is_re_observed_and_not_taken_for_an_empty_table():
+    """One cloud perception could not perceive (status NO_TABLE, no objects) after a table of one
+    object: re-observed (the one-object rule alone would have believed the empty table)."""
+    one = _scene("leshi")
+    feed = iter([(one, ""), (_scene(), "NO_TABLE: no table"), (one, "")])
+    problem = [""]
+
+    def observe():
+        scene, problem[0] = next(feed)
+        return scene
+
+    observer = PlausibleObserver(observe, renew=lambda: None, problem=lambda: problem[0])
+    assert observer().names == ["leshi"]
+    assert observer().names == ["leshi"] and observer.reobservations == 1
+
+
+def test_a_camera_that_stays_blind_keeps_the_last_observation_with_the_arm_clear():
+    one = _scene("leshi")
+    calls = []
+
+    def observe():
+        calls.append(1)
+        return one if len(calls) == 1 else _scene()
+
+    status = lambda: "" if len(calls) == 1 else "NO_VALID_POINTS"  # noqa: E731
+    observer = PlausibleObserver(observe, max_reobservations=2, problem=status)
+    observer()
+    assert observer().names == ["leshi"] and len(calls) == 4  # not believed empty after the bound either
+    observer.note_stage("lift", "leshi")  # the arm over the table: nothing seen is returned as before
+    assert observer().names == [] and observer.last.names == ["leshi"]
+
+
 def test_a_bad_observation_is_re_observed_and_the_next_one_believed():
     three = _scene("leshi", "mofang", "binggan")
     feed = iter([three, _scene(), three])

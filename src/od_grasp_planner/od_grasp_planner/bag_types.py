@@ -167,7 +167,8 @@ def scene_message(scene: Scene, catalogue, stamp_ns: int):
         center=t["geometry_msgs/msg/Point"](x=float(c[0]), y=float(c[1]), z=float(c[2])),
         half_extents=t["geometry_msgs/msg/Vector3"](x=float(h[0]), y=float(h[1]), z=float(h[2])), num_points=0)
         for c, h in scene.unknown]
-    return t["od_interfaces_py/msg/ObjectPoseArray"](header=_header(stamp_ns), objects=objects, unknown=unknown)
+    return t["od_interfaces_py/msg/ObjectPoseArray"](header=_header(stamp_ns), status=0, message="", objects=objects,
+                                                     unknown=unknown)
 
 
 def static_transform_message(world_from_camera: np.ndarray, stamp_ns: int, child_frame: str = CAMERA_FRAME):

@@ -13,6 +13,12 @@ the second rule only for observations taken with the arm clear of the view (the 
 "lift", "verify" and "home" observe with the arm over the table, hiding objects it does not
 hold; those observations are not kept as ``last`` either).
 
+An observation whose source could not perceive its cloud at all (``problem``: a perception status
+other than OK on ObjectPoseArray, e.g. NO_TABLE, NO_VALID_POINTS) is implausible in every stage: it
+says nothing about the table. If re-observing does not help, the last believed observation is kept
+(with the arm clear of the view; with the arm in view, or with none believed yet, the empty one is
+returned as before): a camera that cannot see is not an empty table.
+
 An implausible observation is re-observed (``renew()`` first asks for a capture newer than the
 one just seen) up to ``max_reobservations`` times; a plausible one ends the search, and after the
 bound the newest is believed (a real fall or a really empty table is then reported as before,
@@ -42,9 +48,12 @@ class Verdict:
 
 
 def judge_observation(now: Scene, last: Scene | None, handled: set[str] = frozenset(),
-                      arm_in_view: bool = False) -> Verdict:
+                      arm_in_view: bool = False, problem: str = "") -> Verdict:
     """Whether ``now`` can be believed after ``last`` (module docstring); ``handled``: names the
-    loop grasped or carried since it last planned; ``arm_in_view``: only the empty rule applies."""
+    loop grasped or carried since it last planned; ``arm_in_view``: only the empty rule applies;
+    ``problem``: why the source could not perceive ``now`` ("" = it did)."""
+    if problem:
+        return Verdict(False, f"the cloud could not be perceived ({problem})")
     if not now.objects and (last is None or len(last.objects) >= SEVERAL_OBJECTS):
         shown = "no earlier observation" if last is None else f"the last one showed {len(last.objects)}"
         return Verdict(False, f"no objects observed ({shown})")
@@ -65,10 +74,13 @@ class PlausibleObserver:
             streamed source such as perception); None when the source has nothing newer to wait for.
         max_reobservations: re-observations of one implausible observation before it is believed.
         reobservations: re-observations made so far (all calls).
+        problem: called after each observation: why its source could not perceive it ("" when it
+            did; e.g. RosRobotBackend.observation_problem); None: every observation was perceived.
     """
 
     observe: Callable[[], Scene]
     renew: Callable[[], None] | None = None
+    problem: Callable[[], str] | None = None
     max_reobservations: int = 3
     reobservations: int = 0
     last: Scene | None = None
@@ -86,8 +98,9 @@ class PlausibleObserver:
     def __call__(self) -> Scene:
         scene = self.observe()
         arm_in_view = self.stage in ARM_IN_VIEW_STAGES
+        problem = self._problem()
         for attempt in range(self.max_reobservations):
-            verdict = judge_observation(scene, self.last, self.handled, arm_in_view)
+            verdict = judge_observation(scene, self.last, self.handled, arm_in_view, problem)
             if verdict.plausible:
                 break
             LOG.warning("implausible observation (%s): re-observing (%d of %d)", verdict.reason, attempt + 1,
@@ -96,6 +109,14 @@ class PlausibleObserver:
             if self.renew is not None:
                 self.renew()
             scene = self.observe()
+            problem = self._problem()
+        if problem and not arm_in_view and self.last is not None:
+            LOG.warning("still not perceived after %d re-observations (%s): keeping the last observation",
+                        self.max_reobservations, problem)
+            return self.last
         if not arm_in_view or self.last is None:
             self.last = scene
         return scene
+
+    def _problem(self) -> str:
+        return self.problem() if self.problem is not None else ""

@@ -111,7 +111,7 @@ class ExecutorNode(Node):
 
         # issue 13: an implausible observation (e.g. from one all-NaN cloud) is re-observed before it is believed
         renew = self.backend.expect_new_observation if p.object_source == "perception" else None
-        plausible = PlausibleObserver(self.backend.observe, renew=renew)
+        plausible = PlausibleObserver(self.backend.observe, renew=renew, problem=self.backend.observation_problem)
 
         def observe():
             return picks.observed(plausible())

@@ -66,6 +66,7 @@ class RosRobotBackend:
         self._cond = threading.Condition()
         self._joints: tuple[JointState, float] | None = None
         self._objects: ObjectPoseArray | None = None
+        self._observed: ObjectPoseArray | None = None  # the message the last observe() returned
         self._fresh_after_ns = 0  # observations must be stamped at or after this (ROS time, ns): the last motion's end
         self._joints_after_ns = 0  # joint states must be stamped at or after this (end of the last motion)
         node.create_subscription(JointState, JOINT_STATES, self._on_joints, 10, callback_group=callback_group)
@@ -139,6 +140,7 @@ class RosRobotBackend:
             while True:
                 msg = self._objects
                 if msg is not None and Time.from_msg(msg.header.stamp).nanoseconds >= self._fresh_after_ns:
+                    self._observed = msg
                     return mc.msg_to_scene(msg)
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
@@ -151,6 +153,16 @@ class RosRobotBackend:
                                            f"{self.timeouts.observe_s:.0f} s after the last motion ({last}; "
                                            f"is its publisher running?)")
                 self._cond.wait(min(remaining, 0.1))
+
+    def observation_problem(self) -> str:
+        """Why the source could not perceive the last observation ("" when it did, or none yet):
+        the ObjectPoseArray status other than OK, by name, and its message."""
+        msg = self._observed
+        if msg is None or msg.status == ObjectPoseArray.OK:
+            return ""
+        name = next((n for n in dir(ObjectPoseArray) if n.isupper() and getattr(ObjectPoseArray, n) == msg.status),
+                    f"status {msg.status}")
+        return f"{name}: {msg.message}" if msg.message else name
 
     def execute_trajectory(self, trajectory: Trajectory) -> StepResult:
         goal = ExecuteTrajectory.Goal(trajectory=mc.trajectory_to_msg(trajectory))

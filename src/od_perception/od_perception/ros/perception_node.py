@@ -9,9 +9,10 @@ cloud without a table, a cloud in another frame or a stale cloud gives a warning
 trigger, success = false with the reason); the node keeps serving. x, y, z may come in any
 order and as FLOAT32 or FLOAT64 (cloud_reading); an unreadable cloud publishes nothing. A cloud
 that could not be perceived (no valid point, too few points, no table, too large: the result's
-PerceptionStatus is not OK) publishes an empty array with a warning naming the status: the
-executor waits for a fresh observation after each motion, and the raised arm can block the view.
-(ObjectPoseArray carries no status yet, so consumers cannot tell that from an empty table.)
+PerceptionStatus is not OK) publishes an empty array with that status in ``status`` (the
+ObjectPoseArray constants carry PerceptionStatus's numbers) and the warnings in ``message``, so a
+consumer tells "nothing could be seen" from an empty table (status OK, no objects); the executor
+waits for a fresh observation after each motion and re-observes on such a status.
 """
 
 from __future__ import annotations
@@ -50,6 +51,11 @@ NODE_PARAMS = (
     ParamSpec("max_cloud_age_s", 5.0, "a trigger refuses clouds older than this, s (0 = no limit)", (0.0, 3600.0)),
     ParamSpec("seed", 0, "seed of the RANSAC and registration steps", (0, 2**31 - 1)),
 )
+
+
+def status_constant(status: PerceptionStatus) -> int:
+    """The ObjectPoseArray status constant of the same name as ``status`` (AttributeError if none)."""
+    return int(getattr(ObjectPoseArray, status.name))
 
 
 def _perception_specs() -> tuple[ParamSpec, ...]:
@@ -121,12 +127,13 @@ class PerceptionNode(Node):
         result = estimate_objects(points, self.catalogue, self.perception, seed=self.params.seed)
         for warning in result.warnings:
             self.get_logger().warning(warning)
-        if result.status != PerceptionStatus.OK:
-            # Published all the same (empty): the executor waits for an observation after every
-            # motion, and a view blocked by the raised arm gives such clouds. ObjectPoseArray has no
-            # status field yet, so a consumer cannot tell this from an empty table.
-            self.get_logger().warning(f"cloud not perceived ({result.status.name}): publishing no objects")
         out = mc.scene_to_msg(result.to_scene(), self.catalogue, stamp=msg.header.stamp)
+        out.status = status_constant(result.status)
+        if result.status != PerceptionStatus.OK:
+            # Published all the same (empty, with the status): the executor waits for an observation
+            # after every motion and re-observes on a status other than OK.
+            out.message = f"{result.status.name}: " + "; ".join(result.warnings)
+            self.get_logger().warning(f"cloud not perceived ({result.status.name}): publishing no objects")
         fitness = {o.name: (o.fitness, o.inlier_rmse_m) for o in result.objects}
         for obj in out.objects:
             obj.fitness, obj.inlier_rmse = fitness.get(obj.name, (0.0, 0.0))
