@@ -216,23 +216,26 @@ def test_a_stack_of_two_cans_is_not_taken_for_the_long_can_when_that_is_gone():
 
 
 _RUN_IN_A_NEW_PROCESS = """
+import sys
 import numpy as np
-from tests.unit.test_pose_estimation import _obj, _run, _lying, Scene
+from tests.unit.test_pose_estimation import _obj, _run, _lying, Scene, PerceptionParams
 scene = Scene([_obj("leshi", (0.62, 0.06)), _obj("mofang", (0.70, -0.05)), _obj("wangwang", (0.56, -0.1), _lying(0.5)),
-               _obj("dingshuji", (0.74, 0.1))])
-result, _ = _run(scene)
-print(np.concatenate([o.pose for o in result.objects]).tobytes().hex())
+               _obj("dingshuji", (0.74, 0.1)), _obj("binggan", (0.60, 0.14)), _obj("weiquan", (0.52, 0.0))])
+result, _ = _run(scene, params=PerceptionParams(worker_threads=int(sys.argv[1])))
+print(" ".join(o.name for o in result.objects), np.concatenate([o.pose for o in result.objects]).tobytes().hex())
 """
 
 
-def test_equal_inputs_give_bit_identical_poses_in_separate_processes():
-    # open3d's ICP reduces over correspondences in parallel (TBB): with more than one thread the
-    # refined poses differed in their last bits from one process to the next.
+def test_equal_inputs_give_bit_identical_poses_in_separate_processes_with_any_number_of_threads():
+    # open3d's ICP reduces over correspondences in parallel (TBB): with more than one open3d thread
+    # the refined poses differed in their last bits from one process to the next. Perception's own
+    # threads (worker_threads: ranking, refinement, range images on a pool) must not change a bit.
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    runs = [subprocess.run([sys.executable, "-c", _RUN_IN_A_NEW_PROCESS], capture_output=True, text=True, cwd=root,
-                           check=True).stdout.strip().splitlines()[-1] for _ in range(2)]
-    assert len(runs[0]) > 0 and runs[0] == runs[1]
+    runs = [subprocess.run([sys.executable, "-c", _RUN_IN_A_NEW_PROCESS, str(threads)], capture_output=True,
+                           text=True, cwd=root, check=True).stdout.strip().splitlines()[-1] for threads in (2, 2, 1)]
+    assert len(runs[0].split()) == 7, runs[0]  # six names and the poses
+    assert runs[0] == runs[1] == runs[2]

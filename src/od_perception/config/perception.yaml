@@ -55,6 +55,10 @@ perception_node:
     unknown_cluster_eps_m: 0.01   # DBSCAN radius over the unexplained points
     unknown_min_points: 40        # smaller unexplained clusters are ignored
     unknown_extend_to_table: true # an unknown box reaches down to the table plane
+    # Threads for per-model ranking and per-hypothesis refinement (each open3d call on one thread;
+    # the results are bit for bit the same for any number: parallel_work.py). 1 in a process that
+    # already keeps every core busy (the benchmark's workers).
+    worker_threads: 2
     # Camera centre (world frame) for normal orientation and the free-space test, used when the
     # caller passes none (default: the simulator's camera, od_grasp_sim CameraParams.eye).
     camera_position_m: [0.25, 0.0, 0.85]

@@ -105,9 +105,10 @@ def fit_table_plane(
     return TablePlane(normal, offset, len(inliers))
 
 
-def nearest_neighbours(points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distances and indices (N, min(k, N)) of each point's k nearest points (itself first)."""
-    return cKDTree(points).query(points, k=min(k, len(points)))
+def nearest_neighbours(points: np.ndarray, k: int, threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Distances and indices (N, min(k, N)) of each point's k nearest points (itself first), the
+    queries on ``threads`` threads (each point's answer is the same for any number)."""
+    return cKDTree(points).query(points, k=min(k, len(points)), workers=max(int(threads), 1))
 
 
 def estimate_normals(

@@ -58,12 +58,19 @@ def signed_distance(model: ObjectModel, points_object: np.ndarray) -> np.ndarray
     """(N,) signed distance (metres, negative inside) of (N, 3) object-frame points to the primitive."""
     p = np.asarray(points_object, dtype=float).reshape(-1, 3)
     if model.shape == "cylinder":
-        d = np.stack([np.hypot(p[:, 0], p[:, 1]) - model.radius, np.abs(p[:, 2]) - model.height / 2.0], axis=1)
+        d = (np.hypot(p[:, 0], p[:, 1]) - model.radius, np.abs(p[:, 2]) - model.height / 2.0)
     else:
-        d = np.abs(p) - np.asarray(model.half_extents)
-    outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
-    inside = np.minimum(np.max(d, axis=1), 0.0)
-    return outside + inside
+        half = model.half_extents
+        d = tuple(np.abs(p[:, i]) - half[i] for i in range(3))
+    # Column by column (as np.linalg.norm and np.max sum and compare them, without the stacking).
+    positive = [np.maximum(c, 0.0) for c in d]
+    squares = positive[0] * positive[0]
+    for c in positive[1:]:
+        squares += c * c
+    largest = d[0]
+    for c in d[1:]:
+        largest = np.maximum(largest, c)
+    return np.sqrt(squares) + np.minimum(largest, 0.0)
 
 
 def _grid(length: float, spacing: float) -> np.ndarray:

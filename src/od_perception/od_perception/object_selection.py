@@ -56,6 +56,7 @@ from scipy.spatial import cKDTree
 from od_grasp_planner.object_catalogue import ObjectModel
 from od_perception.cloud_preprocessing import TablePlane
 from od_perception.object_models import ModelCloud, signed_distance
+from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import MAX_SINK_M, Hypothesis, lowest_height
 from od_perception.registration import refine_pose_icp
@@ -156,9 +157,10 @@ class HypothesisScorer:
         n_unobserved = int(np.sum(self.unseen(visible, normals, cls) & ~below))
         n_below = int(below.sum())
         n_overlap = 0
-        if self.accepted:
+        near = self.near_accepted(name, t[None])
+        if near:
             samples = cloud.points[::stride] @ rot.T + t
-            for other in self.accepted:
+            for other in near:
                 o = other.world_from_object
                 inside = signed_distance(self.models[other.name].model, (samples - o[:3, 3]) @ o[:3, :3])
                 n_overlap += stride * int(np.sum(inside < -p.visibility_tolerance_m))
@@ -166,6 +168,22 @@ class HypothesisScorer:
         n_unseen = p.unobserved_weight * n_unobserved
         score = support - p.violation_weight * (stride * (n_free + n_below + n_unseen) + n_overlap + n_inside)
         return Evaluation(float(score), n_in, float(fitness), rmse, idx, dist)
+
+    def near_accepted(self, name: str, centres: np.ndarray) -> list[Selected]:
+        """The accepted objects that model ``name`` centred at any of ``centres`` ((M, 3) world,
+        metres) can overlap: bounding spheres (radius |half extents|) closer than the sum of the
+        radii plus the tolerance (the others cannot hold a sample of it)."""
+        if not self.accepted:
+            return []
+        p = self.params
+        radius = float(np.linalg.norm(self.models[name].model.half_extents)) + p.visibility_tolerance_m
+        out = []
+        for other in self.accepted:
+            reach = radius + float(np.linalg.norm(self.models[other.name].model.half_extents))
+            gap = np.linalg.norm(centres - other.world_from_object[:3, 3], axis=1)
+            if np.any(gap < reach):
+                out.append(other)
+        return out
 
     def unseen(self, samples: np.ndarray, normals: np.ndarray, cls: np.ndarray) -> np.ndarray:
         """(K,) mask of camera-facing samples (world frame) without a return that the sensor should
@@ -195,8 +213,13 @@ class HypothesisScorer:
         counts = np.array([len(x) for x in lists], dtype=int)
         idx = self.rank_index[np.fromiter(itertools.chain.from_iterable(lists), dtype=int, count=int(counts.sum()))]
         hyp = np.repeat(np.arange(m), counts)
-        # Object-frame coordinates R^T (p - t), hypothesis by hypothesis in one batched product.
-        local = np.matmul((self.points[idx] - t[hyp])[:, None, :], rot[hyp])[:, 0, :]
+        # Object-frame coordinates R^T (p - t): one (n_i, 3) x (3, 3) product per hypothesis on its
+        # contiguous block of points (3x faster than a batched product over gathered rotations).
+        observed = self.points[idx]
+        local = np.empty_like(observed)
+        ends = np.cumsum(counts)
+        for i, (a, b) in enumerate(zip(ends - counts, ends, strict=True)):
+            local[a:b] = (observed[a:b] - t[i]) @ rot[i]
         signed = signed_distance(cloud.model, local)
         near = np.abs(signed) < p.inlier_distance_m
         counted = near & ~self.claimed[idx]
@@ -215,7 +238,7 @@ class HypothesisScorer:
         unseen = self.unseen(visible, normals[facing], cls) & ~below
         violations += p.unobserved_weight * np.bincount(owner[unseen], minlength=m)
         flat = samples.reshape(-1, 3)
-        for other in self.accepted:
+        for other in self.near_accepted(name, t):
             o = other.world_from_object
             inside = signed_distance(self.models[other.name].model, (flat - o[:3, 3]) @ o[:3, :3])
             violations += np.bincount(np.repeat(np.arange(m), samples.shape[1])[inside < -p.visibility_tolerance_m],
@@ -306,23 +329,40 @@ def _rank(scorer: HypothesisScorer, hypotheses: list[Hypothesis]) -> dict[str, l
     grouped: dict[str, list[Hypothesis]] = {}
     for h in _distinct(scorer, hypotheses):
         grouped.setdefault(h.name, []).append(h)
+    ranked = ordered_map(lambda item: scorer.rank(item[0], np.array([h.world_from_object for h in item[1]]),
+                                                  _RANKING_STRIDE), grouped.items(), scorer.params.worker_threads)
     by_model: dict[str, list[_Candidate]] = {}
-    for name, hyps in grouped.items():
-        scores, inliers = scorer.rank(name, np.array([h.world_from_object for h in hyps]), _RANKING_STRIDE)
+    for (name, hyps), (scores, inliers) in zip(grouped.items(), ranked, strict=True):
         by_model[name] = [_Candidate(h, float(sc), inl) for h, sc, inl in zip(hyps, scores, inliers, strict=True)]
     return by_model
 
 
-def _refined(scorer: HypothesisScorer, c: _Candidate) -> np.ndarray:
-    """The ICP-refined pose of a candidate, redone when accepted objects have since claimed more
-    than ``_REREFINE_FRACTION`` of the points it was registered to."""
-    stale = c.source is not None and (
-        int(scorer.claimed[c.source].sum()) - c.source_claims > _REREFINE_FRACTION * max(len(c.source), 1)
-    )
-    if c.refined is None or stale:
-        c.refined, c.source = scorer.refine(c.hypothesis.name, c.hypothesis.world_from_object)
-        c.source_claims = int(scorer.claimed[c.source].sum())
-    return c.refined
+@dataclass(frozen=True)
+class _Visit:
+    """What visiting a candidate computes (a pure function of the round's state): its refined pose
+    and registered points (and whether ICP ran for them), and the evaluations of the refined pose
+    and the initial guess."""
+
+    refined: np.ndarray
+    source: np.ndarray
+    fresh: bool
+    evaluation: Evaluation
+    initial: Evaluation
+
+
+def _stale(scorer: HypothesisScorer, c: _Candidate) -> bool:
+    """True when accepted objects have claimed more than ``_REREFINE_FRACTION`` of the points the
+    candidate's cached refinement was registered to since (or it has none): ICP is redone."""
+    return c.refined is None or (c.source is not None and (
+        int(scorer.claimed[c.source].sum()) - c.source_claims > _REREFINE_FRACTION * max(len(c.source), 1)))
+
+
+def _visit(scorer: HypothesisScorer, name: str, c: _Candidate) -> _Visit:
+    """Refine (or take the cached refinement of) ``c`` and evaluate both poses; changes nothing."""
+    fresh = _stale(scorer, c)
+    refined, source = scorer.refine(name, c.hypothesis.world_from_object) if fresh else (c.refined, c.source)
+    return _Visit(refined, source, fresh, scorer.evaluate(name, refined),
+                  scorer.evaluate(name, c.hypothesis.world_from_object))
 
 
 def best_this_round(
@@ -330,7 +370,13 @@ def best_this_round(
 ) -> tuple[Evaluation, str, np.ndarray] | None:
     """Refine guesses in order of their ranking score (points claimed so far discounted), at most
     ``hypotheses_per_model`` distinct refined poses per model, until the ranking score falls below
-    ``_LAZY_RATIO`` times the best acceptable refined score; that best one is returned."""
+    ``_LAZY_RATIO`` times the best acceptable refined score; that best one is returned.
+
+    The next ``worker_threads`` candidates that the visit may reach are computed at once on threads
+    (parallel_work; pure, the round changes no state they read) and then taken in ranking order
+    exactly as one at a time: a candidate the sequential visit would not have reached is dropped
+    (its refinement not cached), so the result does not depend on the number of threads.
+    """
     p = scorer.params
     pool = []
     for name, candidates in by_model.items():
@@ -341,24 +387,50 @@ def best_this_round(
     seen: dict[str, list[np.ndarray]] = {name: [] for name in by_model}
     attempts: dict[str, int] = dict.fromkeys(by_model, 0)
     best: tuple[Evaluation, str, np.ndarray] | None = None
-    for estimate, name, c in pool:
-        if estimate < p.min_inliers or (best is not None and estimate < _LAZY_RATIO * best[0].score):
-            break
-        if len(seen[name]) >= p.hypotheses_per_model or attempts[name] >= _MAX_ATTEMPTS_PER_K * p.hypotheses_per_model:
-            continue
-        attempts[name] += 1
-        pose = _refined(scorer, c)
-        if _is_duplicate(scorer.models[name].model, pose, seen[name]):
-            continue
-        seen[name].append(pose)
-        ev = scorer.evaluate(name, pose)
-        # ICP can slide a partly seen object into a neighbour's points: keep the guess if it scores better.
-        initial = scorer.evaluate(name, c.hypothesis.world_from_object)
-        if initial.score > ev.score:
-            ev, pose = initial, c.hypothesis.world_from_object
-        if (scorer.is_acceptable(ev, name) and (best is None or ev.score > best[0].score)
-                and scorer.rests_above_table(name, pose)):
-            best = (ev, name, pose)
+
+    def stops(estimate: float) -> bool:
+        return estimate < p.min_inliers or (best is not None and estimate < _LAZY_RATIO * best[0].score)
+
+    def skipped(name: str) -> bool:
+        return (len(seen[name]) >= p.hypotheses_per_model
+                or attempts[name] >= _MAX_ATTEMPTS_PER_K * p.hypotheses_per_model)
+
+    i = 0
+    while i < len(pool):
+        batch = []
+        for estimate, name, c in pool[i:]:
+            if stops(estimate) or len(batch) == p.worker_threads:
+                break
+            if not skipped(name):
+                batch.append(c)
+        visits = dict(zip(map(id, batch), ordered_map(lambda c: _visit(scorer, c.hypothesis.name, c), batch,
+                                                      p.worker_threads), strict=True))
+        while i < len(pool):
+            estimate, name, c = pool[i]
+            if stops(estimate):
+                return best
+            if skipped(name):
+                i += 1
+                continue
+            if id(c) not in visits:
+                break  # beyond this batch: compute the next one with the state as it is now
+            i += 1
+            v = visits[id(c)]
+            attempts[name] += 1
+            if v.fresh:
+                c.refined, c.source = v.refined, v.source
+                c.source_claims = int(scorer.claimed[c.source].sum())
+            pose = v.refined
+            if _is_duplicate(scorer.models[name].model, pose, seen[name]):
+                continue
+            seen[name].append(pose)
+            ev = v.evaluation
+            # ICP can slide a partly seen object into a neighbour's points: keep the guess if it scores better.
+            if v.initial.score > ev.score:
+                ev, pose = v.initial, c.hypothesis.world_from_object
+            if (scorer.is_acceptable(ev, name) and (best is None or ev.score > best[0].score)
+                    and scorer.rests_above_table(name, pose)):
+                best = (ev, name, pose)
     return best
 
 

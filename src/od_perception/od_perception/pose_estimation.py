@@ -54,6 +54,7 @@ from od_perception.cloud_preprocessing import (
 )
 from od_perception.object_models import model_clouds
 from od_perception.object_selection import HypothesisScorer, Selected, select_objects
+from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
@@ -188,20 +189,22 @@ def estimate_objects(
     objects = down[table.height(down) > params.table_margin_m]
     if len(objects) < params.min_inliers:
         return finish()
-    neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1))
+    neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1),
+                                    params.worker_threads)
     normals, variation = estimate_normals(objects, camera, params.normal_neighbours, neighbours)
     segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
                                params.segment_max_variation, _SEGMENT_NEIGHBOURS, neighbours=neighbours)
-    hypotheses = generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
-                                     np.random.default_rng(seed))
     # Free space is judged against everything the camera saw above the table top (also outside the
     # workspace crop, within a wider box: admitted.view); what lies lower (the floor) cannot hide an
-    # object on it.
+    # object on it. The two range images and the guesses are independent: on threads (parallel_work).
     above = points[table.height(points) > -params.table_margin_m]
-    scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad,
-                                                  params.visibility_slack_cells), table,
-                              model_clouds(catalogue, params.model_spacing_m), params,
-                              RangeImage(above, projector, params.visibility_cell_rad))
+    hypotheses, camera_image, projector_image = ordered_map(lambda work: work(), (
+        lambda: generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
+                                    np.random.default_rng(seed)),
+        lambda: RangeImage(above, camera, params.visibility_cell_rad, params.visibility_slack_cells),
+        lambda: RangeImage(above, projector, params.visibility_cell_rad)), params.worker_threads)
+    scorer = HypothesisScorer(objects, camera_image, table, model_clouds(catalogue, params.model_spacing_m), params,
+                              projector_image)
     select_objects(scorer, hypotheses)
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):

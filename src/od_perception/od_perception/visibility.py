@@ -67,27 +67,31 @@ class RangeImage:
 
     def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         local = (np.asarray(points, dtype=float).reshape(-1, 3) - self.camera) @ self.frame.T
-        rng = np.linalg.norm(local, axis=1)
+        rng = np.sqrt(np.einsum("ij,ij->i", local, local))
         front = local[:, 2] > 1e-6
-        depth = np.where(front, local[:, 2], 1.0)
-        ij = np.floor(local[:, :2] / depth[:, None] / self.cell).astype(np.int64)
+        scale = 1.0 / (np.where(front, local[:, 2], 1.0) * self.cell)
+        ij = np.floor(local[:, :2] * scale[:, None]).astype(np.int64)
         return ij, rng, front
+
+    def _lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each point's range (N,), flat cell index into the images (N,) and whether it has one (N,)."""
+        ij, rng, front = self._cells(points)
+        k = ij - self.origin
+        h, w = self.image.shape
+        inside = front & (k[:, 0] >= 0) & (k[:, 1] >= 0) & (k[:, 0] < h) & (k[:, 1] < w)
+        return rng, np.where(inside, k[:, 0] * w + k[:, 1], 0), inside
 
     def observed_range(self, points: np.ndarray, near: bool = False) -> np.ndarray:
         """(N,) smallest observed range in each point's cell (``near``: within the slack cells
         around it; inf where nothing was observed)."""
-        ij, _, front = self._cells(points)
-        k = ij - self.origin
-        inside = front & np.all(k >= 0, axis=1) & (k[:, 0] < self.image.shape[0]) & (k[:, 1] < self.image.shape[1])
-        out = np.full(len(k), np.inf)
-        out[inside] = (self.near_image if near else self.image)[k[inside, 0], k[inside, 1]]
-        return out
+        _, flat, inside = self._lookup(points)
+        return np.where(inside, (self.near_image if near else self.image).ravel()[flat], np.inf)
 
     def classify(self, points: np.ndarray, tol_m: float) -> np.ndarray:
         """(N,) class per point: 0 supported, 1 occluded, 2 violating, 3 unobserved."""
-        r = np.linalg.norm(np.asarray(points, dtype=float).reshape(-1, 3) - self.camera, axis=1)
-        r_obs = self.observed_range(points)
-        r_near = r_obs if self.near_image is self.image else self.observed_range(points, near=True)
+        r, flat, inside = self._lookup(points)
+        r_obs = np.where(inside, self.image.ravel()[flat], np.inf)
+        r_near = r_obs if self.near_image is self.image else np.where(inside, self.near_image.ravel()[flat], np.inf)
         cls = np.full(len(r), 3, dtype=np.int8)
         seen = np.isfinite(r_obs)
         cls[seen & (r > r_obs + tol_m)] = 1
