@@ -1,7 +1,8 @@
 """One bad cloud must not clear a full table (issue 13): an all-NaN PointCloud2 injected as a
 clear-table goal starts made perception publish no objects, and the goal succeeded "table
 cleared: 0 picked, 0 fallen" with all 3 objects still there. The executor now re-observes an
-implausible observation (observation_plausibility.py) before believing it."""
+implausible observation (observation_plausibility.py) before believing it; perception_node marks
+such a cloud NO_VALID_POINTS on /od/objects (its status field), which the executor re-observes."""
 
 from __future__ import annotations
 
@@ -56,4 +57,5 @@ def test_one_all_nan_cloud_does_not_clear_a_full_table(graph, client_node):
     log = graph.processes["executor_node"].log_tail(200)
     assert "table cleared" not in result.message, f"{result.message}\n{log}"
     assert len(result.picked) == 1 and "max_picks" in result.message, f"{result.message}\n{log}"
-    assert "implausible observation (no objects observed" in log, log
+    # Re-observed because of the status on /od/objects (NO_VALID_POINTS), not only because it was empty.
+    assert "implausible observation (the cloud could not be perceived (NO_VALID_POINTS" in log, log
