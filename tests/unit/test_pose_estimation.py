@@ -239,3 +239,36 @@ def test_equal_inputs_give_bit_identical_poses_in_separate_processes_with_any_nu
                            text=True, cwd=root, check=True).stdout.strip().splitlines()[-1] for threads in (2, 2, 1)]
     assert len(runs[0].split()) == 7, runs[0]  # six names and the poses
     assert runs[0] == runs[1] == runs[2]
+
+
+def test_a_noiseless_cloud_keeps_the_crease_between_a_cube_and_the_long_box_it_stands_on():
+    """On a noiseless cloud the noise-tuned normals (24 neighbours, variation 0.08) smooth over the
+    creases between touching objects: with the simulator's ideal camera the cube standing on the end
+    of the lying long box was guessed inside the box and the real cube left unknown (od-perception-eval
+    seed 0, scene 14, these poses). The table's measured noise selects the low-noise settings (12
+    neighbours, 0.05) for such a cloud; a noisy one keeps the noise-tuned ones."""
+    pytest.importorskip("pybullet")
+    from od_grasp_sim.bullet_world import BulletWorld
+    from od_grasp_sim.sim_config import load_sim_config
+    from od_perception.pose_estimation import _for_noise
+
+    scene = Scene([SceneObject(name, np.array(pose)) for name, pose in (
+        ("dingshuji", [0.58313, -0.0503, 0.04999, -4e-05, -0.0001, -0.15239, 0.98832]),
+        ("wangwang", [0.53977, -0.08802, 0.13093, -0.24, 0.06511, 0.96776, 0.04001]),
+        ("mofang", [0.61001, 3e-05, 0.10998, -8e-05, 0.00024, 0.96583, -0.25917]),
+        ("leshi", [0.75001, 0.11001, 0.12299, -2e-05, -1e-05, 0.25898, 0.96588]),
+        ("weiquan", [0.56916, 0.05033, 0.08749, 2e-05, -0.0, 0.51779, 0.85551]),
+        ("binggan", [0.71926, -0.06107, 0.09977, 0.83334, 0.36093, 0.20657, 0.36416]))])
+    world = BulletWorld(CAT, gui=False, seed=0, with_robot=False)
+    try:
+        world.load_scene(scene)
+        frame = load_sim_config().make_camera(model="ideal").capture(world.client)
+    finally:
+        world.close()
+    params = PerceptionParams()
+    result = estimate_objects(np.asarray(frame.points_world, dtype=float), CAT, params,
+                              camera_position=frame.world_from_camera[:3, 3])
+    assert sorted(o.name for o in result.objects) == sorted(scene.names) and not result.unknown
+    _check(result, scene, names={"mofang", "dingshuji"})
+    assert _for_noise(params, 0.0003).normal_neighbours == params.low_noise_normal_neighbours
+    assert _for_noise(params, 0.0015) is params

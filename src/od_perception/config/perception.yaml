@@ -24,6 +24,16 @@ perception_node:
     segment_radius_m: 0.01        # neighbours farther apart are never joined
     segment_max_angle_deg: 20.0   # neighbours whose normals differ more are not joined
     segment_max_variation: 0.08   # surface variation above this = edge point (joins nothing)
+    # The sensor's noise measured on the table: when the table's RANSAC inliers lie closer to their
+    # plane than this (RMS; measured on 12 scenes after 4 mm voxels: Kinect v1 model 1.47-1.61 mm,
+    # ideal camera 0.22-0.39 mm) the cloud is treated as low-noise, and normals and segments use the
+    # two values below instead: 24 neighbours and 0.08 smooth over the crease between touching
+    # objects on a noiseless cloud (ideal camera, 50 scenes: 291/299 identified, 2 false ids, against
+    # 298/299 and 0 with 12 and 0.05), while 12 and 0.05 on the Kinect model make most can points
+    # edges (267/297 against 296/297).
+    low_noise_table_rms_m: 0.0008
+    low_noise_normal_neighbours: 12
+    low_noise_segment_max_variation: 0.05
     segment_min_points: 15        # smaller segments seed no pose guesses
     # Models and pose guesses.
     model_spacing_m: 0.004        # model surface sample spacing (ICP target, visibility test)

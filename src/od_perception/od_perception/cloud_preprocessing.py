@@ -49,6 +49,13 @@ class TablePlane:
         """(N,) signed height of (N, 3) points above the plane, metres."""
         return points @ self.normal + self.offset
 
+    def inlier_rms(self, points: np.ndarray, distance_m: float) -> float:
+        """RMS distance (metres) to the plane of the ``points`` within ``distance_m`` of it (0 if none):
+        the sensor's noise on a flat surface, after whatever averaging ``points`` went through."""
+        h = self.height(points)
+        h = h[np.abs(h) <= distance_m]
+        return float(np.sqrt(np.mean(h * h))) if len(h) else 0.0
+
 
 def as_points(points: object, drop_non_finite: bool = True) -> np.ndarray:
     """(N, 3) float64 ``points`` (non-finite rows dropped unless told not to); ValueError for another shape."""

@@ -43,6 +43,9 @@ class PerceptionParams:
     segment_radius_m: float = 0.01
     segment_max_angle_deg: float = 20.0
     segment_max_variation: float = 0.08
+    low_noise_table_rms_m: float = 0.0008
+    low_noise_normal_neighbours: int = 12
+    low_noise_segment_max_variation: float = 0.05
     segment_min_points: int = 15
     model_spacing_m: float = 0.004
     radius_tolerance_m: float = 0.006

@@ -2,7 +2,10 @@
 
 points (N, 3), world frame, metres
  -> crop to the workspace box, voxel downsample (cloud_preprocessing)
- -> RANSAC table plane; object points = points more than table_margin_m above it
+ -> RANSAC table plane; object points = points more than table_margin_m above it; the RMS of the
+    table inliers about the plane measures the sensor's noise: below low_noise_table_rms_m the
+    low-noise normal and segment settings are used (a noiseless camera keeps the creases between
+    touching objects with fewer neighbours; a noisy one needs more)
  -> normals and surface variation (k neighbours), smooth segments (region growing)
  -> per segment: plane and cylinder fits (segment_fits) -> shape-aware initial poses (pose_hypotheses)
  -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
@@ -33,6 +36,7 @@ benchmark's two workers the cores are taken anyway.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -130,6 +134,15 @@ def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: Table
     return out
 
 
+def _for_noise(params: PerceptionParams, table_rms_m: float) -> PerceptionParams:
+    """``params``, with the low-noise normal and segment settings when the table's inliers lie
+    closer than ``low_noise_table_rms_m`` (RMS, metres) to their plane (config/perception.yaml)."""
+    if table_rms_m >= params.low_noise_table_rms_m:
+        return params
+    return dataclasses.replace(params, normal_neighbours=params.low_noise_normal_neighbours,
+                               segment_max_variation=params.low_noise_segment_max_variation)
+
+
 def estimate_objects(
     points_world: np.ndarray,
     catalogue: Catalogue,
@@ -186,6 +199,7 @@ def estimate_objects(
             return finish("no table: no horizontal plane near the table height")
         result.warnings.append("no table plane found: using the nominal table height")
         table = TablePlane(np.array([0.0, 0.0, 1.0]), -params.table_top_z_m, 0)
+    params = _for_noise(params, table.inlier_rms(down, params.table_distance_m) if table.n_inliers else np.inf)
     objects = down[table.height(down) > params.table_margin_m]
     if len(objects) < params.min_inliers:
         return finish()
