@@ -216,23 +216,59 @@ def test_a_stack_of_two_cans_is_not_taken_for_the_long_can_when_that_is_gone():
 
 
 _RUN_IN_A_NEW_PROCESS = """
+import sys
 import numpy as np
-from tests.unit.test_pose_estimation import _obj, _run, _lying, Scene
+from tests.unit.test_pose_estimation import _obj, _run, _lying, Scene, PerceptionParams
 scene = Scene([_obj("leshi", (0.62, 0.06)), _obj("mofang", (0.70, -0.05)), _obj("wangwang", (0.56, -0.1), _lying(0.5)),
-               _obj("dingshuji", (0.74, 0.1))])
-result, _ = _run(scene)
-print(np.concatenate([o.pose for o in result.objects]).tobytes().hex())
+               _obj("dingshuji", (0.74, 0.1)), _obj("binggan", (0.60, 0.14)), _obj("weiquan", (0.52, 0.0))])
+result, _ = _run(scene, params=PerceptionParams(worker_threads=int(sys.argv[1])))
+print(" ".join(o.name for o in result.objects), np.concatenate([o.pose for o in result.objects]).tobytes().hex())
 """
 
 
-def test_equal_inputs_give_bit_identical_poses_in_separate_processes():
-    # open3d's ICP reduces over correspondences in parallel (TBB): with more than one thread the
-    # refined poses differed in their last bits from one process to the next.
+def test_equal_inputs_give_bit_identical_poses_in_separate_processes_with_any_number_of_threads():
+    # open3d's ICP reduces over correspondences in parallel (TBB): with more than one open3d thread
+    # the refined poses differed in their last bits from one process to the next. Perception's own
+    # threads (worker_threads: ranking, refinement, range images on a pool) must not change a bit.
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    runs = [subprocess.run([sys.executable, "-c", _RUN_IN_A_NEW_PROCESS], capture_output=True, text=True, cwd=root,
-                           check=True).stdout.strip().splitlines()[-1] for _ in range(2)]
-    assert len(runs[0]) > 0 and runs[0] == runs[1]
+    runs = [subprocess.run([sys.executable, "-c", _RUN_IN_A_NEW_PROCESS, str(threads)], capture_output=True,
+                           text=True, cwd=root, check=True).stdout.strip().splitlines()[-1] for threads in (2, 2, 1)]
+    assert len(runs[0].split()) == 7, runs[0]  # six names and the poses
+    assert runs[0] == runs[1] == runs[2]
+
+
+def test_a_noiseless_cloud_keeps_the_crease_between_a_cube_and_the_long_box_it_stands_on():
+    """On a noiseless cloud the noise-tuned normals (24 neighbours, variation 0.08) smooth over the
+    creases between touching objects: with the simulator's ideal camera the cube standing on the end
+    of the lying long box was guessed inside the box and the real cube left unknown (od-perception-eval
+    seed 0, scene 14, these poses). The table's measured noise selects the low-noise settings (12
+    neighbours, 0.05) for such a cloud; a noisy one keeps the noise-tuned ones."""
+    pytest.importorskip("pybullet")
+    from od_grasp_sim.bullet_world import BulletWorld
+    from od_grasp_sim.sim_config import load_sim_config
+    from od_perception.pose_estimation import _for_noise
+
+    scene = Scene([SceneObject(name, np.array(pose)) for name, pose in (
+        ("dingshuji", [0.58313, -0.0503, 0.04999, -4e-05, -0.0001, -0.15239, 0.98832]),
+        ("wangwang", [0.53977, -0.08802, 0.13093, -0.24, 0.06511, 0.96776, 0.04001]),
+        ("mofang", [0.61001, 3e-05, 0.10998, -8e-05, 0.00024, 0.96583, -0.25917]),
+        ("leshi", [0.75001, 0.11001, 0.12299, -2e-05, -1e-05, 0.25898, 0.96588]),
+        ("weiquan", [0.56916, 0.05033, 0.08749, 2e-05, -0.0, 0.51779, 0.85551]),
+        ("binggan", [0.71926, -0.06107, 0.09977, 0.83334, 0.36093, 0.20657, 0.36416]))])
+    world = BulletWorld(CAT, gui=False, seed=0, with_robot=False)
+    try:
+        world.load_scene(scene)
+        frame = load_sim_config().make_camera(model="ideal").capture(world.client)
+    finally:
+        world.close()
+    params = PerceptionParams()
+    result = estimate_objects(np.asarray(frame.points_world, dtype=float), CAT, params,
+                              camera_position=frame.world_from_camera[:3, 3])
+    assert sorted(o.name for o in result.objects) == sorted(scene.names) and not result.unknown
+    _check(result, scene, names={"mofang", "dingshuji"})
+    assert _for_noise(params, 0.0003).normal_neighbours == params.low_noise_normal_neighbours
+    assert _for_noise(params, 0.0015) is params

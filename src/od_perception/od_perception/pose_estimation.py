@@ -2,7 +2,10 @@
 
 points (N, 3), world frame, metres
  -> crop to the workspace box, voxel downsample (cloud_preprocessing)
- -> RANSAC table plane; object points = points more than table_margin_m above it
+ -> RANSAC table plane; object points = points more than table_margin_m above it; the RMS of the
+    table inliers about the plane measures the sensor's noise: below low_noise_table_rms_m the
+    low-noise normal and segment settings are used (a noiseless camera keeps the creases between
+    touching objects with fewer neighbours; a noisy one needs more)
  -> normals and surface variation (k neighbours), smooth segments (region growing)
  -> per segment: plane and cylinder fits (segment_fits) -> shape-aware initial poses (pose_hypotheses)
  -> greedy selection with point-to-plane ICP, inlier / free-space scores and one instance per
@@ -33,6 +36,7 @@ benchmark's two workers the cores are taken anyway.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -54,6 +58,7 @@ from od_perception.cloud_preprocessing import (
 )
 from od_perception.object_models import model_clouds
 from od_perception.object_selection import HypothesisScorer, Selected, select_objects
+from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
@@ -129,6 +134,15 @@ def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: Table
     return out
 
 
+def _for_noise(params: PerceptionParams, table_rms_m: float) -> PerceptionParams:
+    """``params``, with the low-noise normal and segment settings when the table's inliers lie
+    closer than ``low_noise_table_rms_m`` (RMS, metres) to their plane (config/perception.yaml)."""
+    if table_rms_m >= params.low_noise_table_rms_m:
+        return params
+    return dataclasses.replace(params, normal_neighbours=params.low_noise_normal_neighbours,
+                               segment_max_variation=params.low_noise_segment_max_variation)
+
+
 def estimate_objects(
     points_world: np.ndarray,
     catalogue: Catalogue,
@@ -185,23 +199,26 @@ def estimate_objects(
             return finish("no table: no horizontal plane near the table height")
         result.warnings.append("no table plane found: using the nominal table height")
         table = TablePlane(np.array([0.0, 0.0, 1.0]), -params.table_top_z_m, 0)
+    params = _for_noise(params, table.inlier_rms(down, params.table_distance_m) if table.n_inliers else np.inf)
     objects = down[table.height(down) > params.table_margin_m]
     if len(objects) < params.min_inliers:
         return finish()
-    neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1))
+    neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1),
+                                    params.worker_threads)
     normals, variation = estimate_normals(objects, camera, params.normal_neighbours, neighbours)
     segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
                                params.segment_max_variation, _SEGMENT_NEIGHBOURS, neighbours=neighbours)
-    hypotheses = generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
-                                     np.random.default_rng(seed))
     # Free space is judged against everything the camera saw above the table top (also outside the
     # workspace crop, within a wider box: admitted.view); what lies lower (the floor) cannot hide an
-    # object on it.
+    # object on it. The two range images and the guesses are independent: on threads (parallel_work).
     above = points[table.height(points) > -params.table_margin_m]
-    scorer = HypothesisScorer(objects, RangeImage(above, camera, params.visibility_cell_rad,
-                                                  params.visibility_slack_cells), table,
-                              model_clouds(catalogue, params.model_spacing_m), params,
-                              RangeImage(above, projector, params.visibility_cell_rad))
+    hypotheses, camera_image, projector_image = ordered_map(lambda work: work(), (
+        lambda: generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
+                                    np.random.default_rng(seed)),
+        lambda: RangeImage(above, camera, params.visibility_cell_rad, params.visibility_slack_cells),
+        lambda: RangeImage(above, projector, params.visibility_cell_rad)), params.worker_threads)
+    scorer = HypothesisScorer(objects, camera_image, table, model_clouds(catalogue, params.model_spacing_m), params,
+                              projector_image)
     select_objects(scorer, hypotheses)
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
