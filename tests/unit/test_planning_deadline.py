@@ -33,7 +33,7 @@ class PassesAfter:
 
 @pytest.fixture(scope="module")
 def context():
-    return PlannerContext.create(params=PlannerParams(configuration=ConfigurationParams(planning_time_limit_s=0.3)))
+    return PlannerContext.create(params=PlannerParams(configuration=ConfigurationParams(planning_check_budget=10_000)))
 
 
 def test_a_deadline_says_how_long_is_left():

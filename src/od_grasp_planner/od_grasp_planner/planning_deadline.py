@@ -5,7 +5,7 @@ between its steps: pipeline.plan_table before each stage (candidates, obstructio
 configuration), with the order search's budget capped at the time left, and between the trials
 of configuration planning, which sees its candidates through CandidatesUntil (iteration stops
 once the deadline has passed, so the trial loop ends between two trials; a trial already started,
-bounded by planning_time_limit_s, runs to its end). sequence_planning.plan_sequence passes it to
+bounded by its planning_check_budget of collision checks, runs to its end). sequence_planning.plan_sequence passes it to
 each step. A plan cut by its deadline has code ErrorCode.DEADLINE_PASSED.
 """
 
