@@ -210,10 +210,18 @@ def closing_region_blocked(world_from_grasp: np.ndarray, opening: np.ndarray, ob
         return blocked
     half = np.stack([np.full(k, FINGERTIP_AHEAD_M), np.asarray(opening) / 2.0, np.full(k, FINGER_WIDTH_M / 2.0)], 1)
     half = half + CLOSING_REGION_MARGIN_M
+    # Bounding spheres first: a region whose sphere (radius |half|) misses the obstacle's (radius
+    # |half_extents|, which encloses a box or a cylinder of those half extents) cannot overlap it,
+    # so the exact test runs only on the pairs that can (most candidates are far from most objects).
+    region_radius = np.linalg.norm(half, axis=1)
     for shape, half_extents, world_from_obstacle in obstacles:
-        obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp
-        blocked |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
-                                           obstacle_from_grasp[:, :3, :3], half)
+        reach = region_radius + float(np.linalg.norm(half_extents)) + 1e-9
+        near = np.flatnonzero(np.linalg.norm(world_from_grasp[:, :3, 3] - world_from_obstacle[:3, 3], axis=1) <= reach)
+        if near.size == 0:
+            continue
+        obstacle_from_grasp = invert_transform(world_from_obstacle) @ world_from_grasp[near]
+        blocked[near] |= gripper_overlaps_object(shape, half_extents, obstacle_from_grasp[:, :3, 3],
+                                                 obstacle_from_grasp[:, :3, :3], half[near])
     return blocked
 
 
