@@ -92,7 +92,7 @@ def test_fast_and_full_checks_agree_on_random_configurations(model, catalogue):
     np.testing.assert_array_equal(fast, full)
     assert 0 < fast.sum() < len(qs)
     assert model.first_invalid(qs[fast], 0.08) == -1
-    assert model.is_valid_many(qs[fast][:10], 0.08)
+    assert model.first_invalid(qs[fast][:10], 0.08) == -1
     assert model.first_invalid(qs, 0.08) == int(np.argmin(fast))
 
 

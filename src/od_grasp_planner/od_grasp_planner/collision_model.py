@@ -309,10 +309,6 @@ class CollisionModel:
                 return False
         return True
 
-    def is_valid_many(self, qs: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
-        """True when every configuration of ``qs`` (N, 6) is valid (stops at the first collision)."""
-        return self.first_invalid(qs, opening_m, ignore) < 0
-
     def first_invalid(self, qs: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> int:
         """Index of the first configuration of ``qs`` (N, 6) in collision, or -1 when all are valid."""
         return self._first_invalid_against(qs, opening_m, (self._env_manager(tuple(ignore)),))
@@ -405,8 +401,3 @@ class CollisionModel:
             if hit:
                 pairs.append((name_a, name_b))
         return CollisionReport(bool(pairs), pairs)
-
-    def body_transforms(self, q: np.ndarray, opening_m: float = MAX_OPENING_M) -> dict[str, np.ndarray]:
-        """world_from_body (4, 4) of every robot body at ``q`` (for markers and debugging)."""
-        world_from_body = self._place(q, opening_m)
-        return {b.name: t for b, t in zip(self._robot_bodies(), world_from_body, strict=True)}
