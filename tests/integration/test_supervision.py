@@ -174,3 +174,44 @@ def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is
         assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
     finally:
         _stop(proc, log)
+
+
+def test_a_goal_whose_simulator_is_restarted_mid_motion_is_not_reported_cleared(tmp_path, ros_domain_id,
+                                                                                  client_node):
+    """kill -9 of sim_node at the second pick's approach: od-bringup restarts it (an empty world)
+    before the motion's deadline; the loop used to go on in the new world and report the table
+    cleared ("0 picked, 1 fallen", 2 of 68 goals of a soak). The goal ends ROBOT_UNAVAILABLE with
+    its first pick, and after the restart a new goal clears a new table."""
+    from action_msgs.msg import GoalStatus
+
+    from od_grasp_planner.outcomes import ErrorCode
+    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
+
+    diagnostics = Diagnostics(client_node)
+    proc, log = _start_bringup(tmp_path, ros_domain_id)
+    client = SimpleNamespace(node=client_node)
+    killed_at: list[float] = []
+    try:
+        status = diagnostics.wait(lambda d: all(_running(n, 0)(d) for n in ("sim_node", "planner_node")), 90.0)
+        sim_pid = int(status["od-bringup: sim_node"]["pid"])
+        assert reset_scene(client, 3, 1, timeout_s=30.0).success
+
+        def on_feedback(msg) -> None:
+            f = msg.feedback
+            if not killed_at and f.stage == "approach" and f.picked_count >= 1:
+                os.kill(sim_pid, signal.SIGKILL)
+                killed_at.append(time.monotonic())
+
+        accepted, state, result = clear_table_goal(client, "od", feedback=on_feedback, timeout_s=120.0)
+        ended = time.monotonic()
+        assert accepted and killed_at, "the goal ended before its second approach"
+        assert state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.ROBOT_UNAVAILABLE, result
+        assert ended - killed_at[0] < 20.0, f"the goal ended {ended - killed_at[0]:.1f} s after the kill"
+        assert len(result.picked) >= 1, result
+
+        diagnostics.wait(_running("sim_node", 1), 60.0)
+        assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
+        accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
+        assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
+    finally:
+        _stop(proc, log)

@@ -88,3 +88,40 @@ def test_a_capture_made_after_the_goal_was_sent_but_before_the_motion_is_not_an_
         assert seen.get("mofang").pose[2] == pytest.approx(0.20), "observe() gave the capture from before the motion"
     finally:
         server.destroy()
+
+
+def test_a_robot_node_lost_during_a_motion_ends_it_at_once(spun):
+    """Issue 13: sim_node killed during a motion and restarted by od-bringup before the motion's
+    deadline made the loop go on in the new, empty world ("table cleared: 0 picked, 1 fallen").
+    With ``lost`` saying so, the wait ends within its next look (0.5 s) with RobotUnavailable, and
+    so do joint-state reads and observations."""
+    import time
+
+    from rclpy.action import ActionServer
+
+    from od_grasp_planner.ros.ros_backend import RobotUnavailable, RosRobotBackend
+    from od_interfaces_py.action import ExecuteTrajectory
+
+    robot = spun("fake_robot_that_dies")
+
+    def execute(goal_handle):
+        time.sleep(3.0)  # the motion that never reports (its node is dead)
+        goal_handle.abort()
+        return ExecuteTrajectory.Result(success=False, message="gone")
+
+    server = ActionServer(robot, ExecuteTrajectory, "/arm/execute_trajectory", execute)
+    backend = RosRobotBackend(spun("backend_that_loses_its_robot"), "/test_backend/objects_lost")
+    spun.start()
+    died_at = time.monotonic() + 0.3
+    why = "sim_node was restarted (pid 1 -> 2) after the goal started"
+    backend.lost = lambda: why if time.monotonic() > died_at else ""
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(RobotUnavailable, match="sim_node was restarted"):
+            backend.execute_trajectory(Trajectory(np.array([0.0, 0.05]), np.zeros((2, 6))))
+        assert time.monotonic() - t0 < 2.0
+        for call in (backend.joint_positions, backend.observe):
+            with pytest.raises(RobotUnavailable, match="sim_node was restarted"):
+                call()
+    finally:
+        server.destroy()

@@ -84,6 +84,7 @@ class ExecutorNode(Node):
         group = ReentrantCallbackGroup()
         self.backend = RosRobotBackend(self, OBJECT_TOPICS[self.params.object_source], group)
         self.planner_watch = ServerWatch(self, "planner_node", group)  # a dead planner ends the goal at once
+        self.sim_watch = ServerWatch(self, "sim_node", group)  # and so does a restarted simulator
         self.service_planner = ServicePlanner(self, group, watch=self.planner_watch)
         self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
                                     goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
@@ -136,6 +137,7 @@ class ExecutorNode(Node):
         b.timeouts = BackendTimeouts(server_wait_s=p.server_wait_s, observe_s=p.observe_timeout_s,
                                      motion_margin_s=p.motion_margin_s)
         b.should_cancel = lambda: goal_handle.is_cancel_requested
+        b.lost = None
         missing = b.wait_ready()
         if missing:
             result.error_code = ErrorCode.ROBOT_UNAVAILABLE
@@ -146,6 +148,8 @@ class ExecutorNode(Node):
             result.error_code = ErrorCode.PLANNER_UNAVAILABLE
             return self._end(goal_handle, result, f"cannot start: {down or 'planner_node services are missing'}",
                              "abort")
+        sim_pid = self.sim_watch.pid()
+        b.lost = lambda: self.sim_watch.since(sim_pid, "the goal started")
         if p.object_source == "perception":
             b.expect_new_observation()  # perceived objects lag the table: plan on a capture made from now on
         loop = replace(ClearTableParams(), lift_m=p.lift_m, replan=p.replan, change_tolerance_m=p.change_tolerance_m)

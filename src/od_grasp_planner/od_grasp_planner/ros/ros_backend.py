@@ -6,7 +6,10 @@ the last motion's ``finished`` time in its result (so every observation was capt
 motion stopped, as it would be on hardware; a capture made after a goal was sent but before the
 robot started it is stale). Every wait has a deadline: a missing or dead server becomes a failed
 StepResult / GripperResult naming it, or a RobotUnavailable exception where the protocol has no
-result (joint state, observe).
+result (joint state, observe). ``lost`` (optional, e.g. server_watch.ServerWatch.since for
+sim_node) says the robot's node died or was restarted during the goal: every command, joint-state
+read and observation then raises RobotUnavailable with its reason (a restarted simulator is another
+world: continuing would report its empty table as cleared).
 Must be used from a thread other than the executor threads that spin ``node``.
 """
 
@@ -61,6 +64,7 @@ class RosRobotBackend:
                  timeouts: BackendTimeouts = BackendTimeouts(), should_cancel: Callable[[], bool] | None = None):
         self.node, self.objects_topic, self.timeouts = node, objects_topic, timeouts
         self.should_cancel = should_cancel
+        self.lost: Callable[[], str] | None = None
         self.arm = ActionClient(node, ExecuteTrajectory, ARM_ACTION, callback_group=callback_group)
         self.gripper = ActionClient(node, GripperCommand, GRIPPER_ACTION, callback_group=callback_group)
         self._cond = threading.Condition()
@@ -113,9 +117,14 @@ class RosRobotBackend:
         with self._cond:
             self._fresh_after_ns = max(self._fresh_after_ns, self.node.get_clock().now().nanoseconds)
 
+    def _check_lost(self) -> None:
+        if self.lost is not None and (why := self.lost()):
+            raise RobotUnavailable(why)
+
     # --- RobotBackend ---------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
         """Arm joints from the first /joint_states stamped after the last motion ended (fresh)."""
+        self._check_lost()
         deadline = time.monotonic() + self.timeouts.joint_state_max_age_s
         with self._cond:
             while True:
@@ -134,6 +143,7 @@ class RosRobotBackend:
 
     def observe(self) -> Scene:
         """The first objects message stamped at or after the last motion's end, within observe_s."""
+        self._check_lost()
         deadline = time.monotonic() + self.timeouts.observe_s
         with self._cond:
             while True:
@@ -185,6 +195,7 @@ class RosRobotBackend:
                 return RobotCode.TIMEOUT, f"{name} did not answer within its deadline"
             if now - last_check > 0.5:
                 last_check = now
+                self._check_lost()
                 if not client.server_is_ready():
                     return RobotCode.UNAVAILABLE, f"action server {name} disappeared (its node died?)"
             if self.should_cancel is not None and self.should_cancel():
@@ -193,6 +204,7 @@ class RosRobotBackend:
 
     def _run_goal(self, client: ActionClient, name: str, goal, duration_s: float):
         """Send a goal and wait for its result; returns (result, NONE, '') or (None, code, reason)."""
+        self._check_lost()
         if not client.wait_for_server(timeout_sec=self.timeouts.server_wait_s):
             return None, RobotCode.UNAVAILABLE, (f"action server {name} is not available "
                                                  f"(waited {self.timeouts.server_wait_s:.0f} s)")

@@ -65,20 +65,28 @@ class ServerWatch:
             return ""
         return f"{self.node_name} is down (od-bringup: {status['message']})"
 
+    def pid(self) -> str | None:
+        """The node's pid as the supervisor last reported it (None: no report)."""
+        with self._lock:
+            return None if self._status is None else self._status.get("pid") or None
+
+    def since(self, pid: str | None, what: str = "the request was sent") -> str:
+        """Why the node that had ``pid`` is gone: down now, or restarted since ('' when neither is known)."""
+        if down := self.down():
+            return down
+        now = self.pid()
+        if pid is not None and now is not None and now != pid:
+            return f"{self.node_name} was restarted (pid {pid} -> {now}) after {what}"
+        return ""
+
     def sent(self, service: str) -> Sent:
         """Call right before sending a request to ``service``."""
-        with self._lock:
-            pid = None if self._status is None else self._status.get("pid") or None
-        return Sent(service, self._writers(service), pid)
+        return Sent(service, self._writers(service), self.pid())
 
     def lost(self, sent: Sent) -> str:
         """Why the request ``sent`` can no longer be answered ('' while it can)."""
-        if down := self.down():
-            return down
-        with self._lock:
-            pid = None if self._status is None else self._status.get("pid") or None
-        if sent.pid is not None and pid is not None and pid != sent.pid:
-            return f"{self.node_name} was restarted (pid {sent.pid} -> {pid}) after the request was sent"
+        if why := self.since(sent.pid):
+            return why
         if not sent.writers:  # none known at the send (discovery not there yet): nothing to compare with
             return ""
         writers = self._writers(sent.service)
