@@ -25,16 +25,19 @@ def test_the_mutex_of_a_live_port_survives_and_a_dead_port_goes():
     # ("open_and_lock_file failed"): service replies to a client started earlier never arrived.
     pid = os.getpid() % 10000
     live, dead = f"fastrtps_port9{pid:04d}1", f"fastrtps_port9{pid:04d}2"
-    files = [SHM / live, SHM / f"sem.{live}_mutex", SHM / dead, SHM / f"{dead}_el", SHM / f"sem.{dead}_mutex"]
+    files = [SHM / live, SHM / f"{live}_el", SHM / f"sem.{live}_mutex", SHM / dead, SHM / f"{dead}_el",
+             SHM / f"sem.{dead}_mutex"]
     for f in files:
         f.write_bytes(b"x")
-    held = open(SHM / live, "rb")  # noqa: SIM115 - the live port's segment, open like its owner's
+    owner = open(SHM / f"{live}_el", "rb")  # noqa: SIM115 - the live port's listener lock, as its owner holds it
+    writer = open(SHM / dead, "rb")  # noqa: SIM115 - a writer still maps the dead port's segment
     try:
         removed = set(remove_stale_shm_files())
-        assert (SHM / live).exists() and (SHM / f"sem.{live}_mutex").exists()
-        assert {dead, f"{dead}_el", f"sem.{dead}_mutex"} <= removed
-        assert not any((SHM / n).exists() for n in (dead, f"{dead}_el", f"sem.{dead}_mutex"))
+        assert all((SHM / n).exists() for n in (live, f"{live}_el", f"sem.{live}_mutex"))
+        assert {f"{dead}_el", f"sem.{dead}_mutex"} <= removed  # the owner is gone: its lock and mutex go
+        assert (SHM / dead).exists()  # what a live process has open stays
     finally:
-        held.close()
+        owner.close()
+        writer.close()
         for f in files:
             f.unlink(missing_ok=True)

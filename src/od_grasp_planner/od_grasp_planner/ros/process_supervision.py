@@ -62,20 +62,23 @@ def _shm_family(name: str) -> str:
 
 
 def remove_stale_shm_files() -> list[str]:
-    """Delete Fast DDS shared-memory files of objects that no live process holds; return their names.
+    """Delete Fast DDS shared-memory files of objects whose owner is gone; return their names.
 
-    A file counts as held when any file of its object (``_shm_family``) is open or mapped by a
-    live process: a port's named mutex is opened only while a message is pushed, so alone it
-    looks free even when its port is alive, and deleting it makes every later writer fail to
-    open the port ("RTPS_TRANSPORT_SHM ... open_and_lock_file failed"): the port's owner, e.g. a
-    client started before this bring-up, then never gets its service replies.
+    A port or segment is owned by the participant that holds its listener lock (``..._el``) open;
+    writers to it map the segment too, so "mapped by someone" does not mean alive. Its named mutex
+    (``sem.fastrtps_portN_mutex``) is open only while a message is pushed, so alone it looks free
+    even when the port is alive: deleting it made every later writer fail to open the port
+    ("RTPS_TRANSPORT_SHM ... open_and_lock_file failed"), and the owner, e.g. a client started
+    before a bring-up, never got its service replies. So: files of an object whose lock is held
+    are kept; of the others (a killed node's port), every file nobody has open or mapped goes.
     """
     in_use = _open_shm_files()
-    held = {_shm_family(Path(path).name) for path in in_use}
+    names = {Path(path).name for path in in_use}
+    owned = {_shm_family(n) for n in names if n.endswith("_el")}
     removed = []
     for pattern in SHM_PATTERNS:
         for path in SHM_DIR.glob(pattern):
-            if str(path) in in_use or _shm_family(path.name) in held:
+            if str(path) in in_use or _shm_family(path.name) in owned:
                 continue
             try:
                 path.unlink()
