@@ -52,33 +52,13 @@ def _open_shm_files() -> set[str]:
     return in_use
 
 
-def _shm_family(name: str) -> str:
-    """The Fast DDS object a /dev/shm file belongs to: 'fastrtps_port7021' for the port's segment,
-    its lock files ('_el', '_sl') and its mutex ('sem.fastrtps_port7021_mutex')."""
-    name = name.removeprefix("sem.")
-    for suffix in ("_mutex", "_el", "_sl"):
-        name = name.removesuffix(suffix)
-    return name
-
-
 def remove_stale_shm_files() -> list[str]:
-    """Delete Fast DDS shared-memory files of objects whose owner is gone; return their names.
-
-    A port or segment is owned by the participant that holds its listener lock (``..._el``) open;
-    writers to it map the segment too, so "mapped by someone" does not mean alive. Its named mutex
-    (``sem.fastrtps_portN_mutex``) is open only while a message is pushed, so alone it looks free
-    even when the port is alive: deleting it made every later writer fail to open the port
-    ("RTPS_TRANSPORT_SHM ... open_and_lock_file failed"), and the owner, e.g. a client started
-    before a bring-up, never got its service replies. So: files of an object whose lock is held
-    are kept; of the others (a killed node's port), every file nobody has open or mapped goes.
-    """
+    """Delete Fast DDS shared-memory files that no live process holds open; return their names."""
     in_use = _open_shm_files()
-    names = {Path(path).name for path in in_use}
-    owned = {_shm_family(n) for n in names if n.endswith("_el")}
     removed = []
     for pattern in SHM_PATTERNS:
         for path in SHM_DIR.glob(pattern):
-            if str(path) in in_use or _shm_family(path.name) in owned:
+            if str(path) in in_use:
                 continue
             try:
                 path.unlink()

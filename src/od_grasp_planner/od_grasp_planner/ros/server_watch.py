@@ -8,7 +8,7 @@ checked while the caller waits:
 - od-bringup's /diagnostics (graph_diagnostics.py): the node's status is not "running", or its
   pid changed since the request was sent. The supervisor looks every 0.2 s and publishes a change
   at once, so this is seen within about half a second.
-- the graph, only for a graph without od-bringup: every reply writer of the service seen when the
+- the graph, for a graph without od-bringup: every reply writer of the service seen when the
   request was sent has left (its lease expired), or a new one appeared (a restarted server: the
   request went to the old one).
 
@@ -87,12 +87,6 @@ class ServerWatch:
         """Why the request ``sent`` can no longer be answered ('' while it can)."""
         if why := self.since(sent.pid):
             return why
-        if sent.pid is not None:
-            # The supervisor knows the node: its pid is the sign. The graph's writers are not:
-            # right after a restart the dead server's writer lingers until its lease ends and the
-            # new one is discovered late, so "a new writer appeared" would refuse a request the new
-            # server is answering (seen in make test: the first goal after a restart aborted).
-            return ""
         if not sent.writers:  # none known at the send (discovery not there yet): nothing to compare with
             return ""
         writers = self._writers(sent.service)
