@@ -171,11 +171,6 @@ def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is
         diagnostics.wait(_running("planner_node", 1), 60.0)
         assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
         accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
-        if state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.PLANNER_UNAVAILABLE:
-            # Known (2026-12-16): the first plan request after a restart can be lost while the dead
-            # server's endpoints linger; the goal then ends at once with this code, and the user's
-            # next goal must be served.
-            accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
         assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
     finally:
         _stop(proc, log)
@@ -217,11 +212,6 @@ def test_a_goal_whose_simulator_is_restarted_mid_motion_is_not_reported_cleared(
         diagnostics.wait(_running("sim_node", 1), 60.0)
         assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
         accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
-        if state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.PLANNER_UNAVAILABLE:
-            # Known (2026-12-16): the first plan request after a restart can be lost while the dead
-            # server's endpoints linger; the goal then ends at once with this code, and the user's
-            # next goal must be served.
-            accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
         assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
     finally:
         _stop(proc, log)

@@ -12,7 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from od_grasp_planner.ros.graph_diagnostics import diagnostics_msg  # noqa: E402
 from od_grasp_planner.ros.process_supervision import RESTARTING, NodeHealth  # noqa: E402
-from od_grasp_planner.ros.server_watch import ServerWatch, wait_until_up  # noqa: E402
+from od_grasp_planner.ros.server_watch import Loss, ServerWatch, wait_until_up  # noqa: E402
 
 SERVICE = "/od/plan_motion"
 
@@ -43,13 +43,26 @@ def test_the_supervisor_reports_a_death_and_a_restart():
     watch = ServerWatch(node, "planner_node")
     _say(node, pid=100)
     sent = watch.sent(SERVICE)
-    assert watch.lost(sent) == "" and watch.down() == "" and node.topics[-1] == "rr/od/plan_motionReply"
+    assert watch.lost(sent) is None and watch.down() == "" and node.topics[-1] == "rr/od/plan_motionReply"
     _say(node, state=RESTARTING, restarts=0, last_exit_code=-9)
-    assert watch.lost(sent) == "planner_node is down (od-bringup: died (exit code -9); restart 1 of 5 pending)"
+    assert watch.lost(sent) == Loss("planner_node is down (od-bringup: died (exit code -9); restart 1 of 5 pending)")
     assert wait_until_up(watch, 0.0) == watch.down() != ""
     _say(node, pid=200, restarts=1)  # restarted before the caller looked
-    assert watch.lost(sent) == "planner_node was restarted (pid 100 -> 200) after the request was sent"
-    assert watch.lost(watch.sent(SERVICE)) == "" and wait_until_up(watch, 0.0) == ""
+    assert watch.lost(sent) == Loss("planner_node was restarted (pid 100 -> 200) after the request was sent")
+    assert watch.lost(watch.sent(SERVICE)) is None and wait_until_up(watch, 0.0) == ""
+
+
+def test_a_request_sent_after_a_restart_to_a_server_not_yet_discovered_is_sent_again():
+    """The dead server's reply writer lingers after a restart; the first request after it may go
+    to nobody. The new writer appearing while the pid is the send's says: send it again."""
+    node = GraphStandIn()
+    watch = ServerWatch(node, "planner_node")
+    _say(node, pid=200, restarts=1)
+    sent = watch.sent(SERVICE)  # only the dead server's writer is known yet
+    node.writers = [b"old", b"new"]
+    assert watch.lost(sent) == Loss(f"a new server of {SERVICE} appeared (planner_node restarted?)", resend=True)
+    _say(node, pid=300, restarts=2)  # but a death after the send is a loss, not a resend
+    assert watch.lost(sent).resend is False
 
 
 def test_without_a_supervisor_the_graph_tells():
@@ -57,11 +70,11 @@ def test_without_a_supervisor_the_graph_tells():
     watch = ServerWatch(node, "planner_node")
     node.callback(DiagnosticArray())  # diagnostics of other nodes only
     sent = watch.sent(SERVICE)
-    assert watch.lost(sent) == ""
+    assert watch.lost(sent) is None
     node.writers = [b"old", b"new"]
-    assert watch.lost(sent) == f"a new server of {SERVICE} appeared (planner_node restarted?)"
+    assert watch.lost(sent) == Loss(f"a new server of {SERVICE} appeared (planner_node restarted?)", resend=True)
     node.writers = []
-    assert watch.lost(sent) == f"the server of {SERVICE} left the graph (planner_node died?)"
+    assert watch.lost(sent) == Loss(f"the server of {SERVICE} left the graph (planner_node died?)")
 
 
 def test_writers_unknown_at_the_send_are_no_sign():
@@ -70,4 +83,4 @@ def test_writers_unknown_at_the_send_are_no_sign():
     watch = ServerWatch(node, "planner_node")
     sent = watch.sent(SERVICE)
     node.writers = [b"first"]  # discovered after the send: not a restart
-    assert watch.lost(sent) == ""
+    assert watch.lost(sent) is None

@@ -8,11 +8,16 @@ checked while the caller waits:
 - od-bringup's /diagnostics (graph_diagnostics.py): the node's status is not "running", or its
   pid changed since the request was sent. The supervisor looks every 0.2 s and publishes a change
   at once, so this is seen within about half a second.
-- the graph, for a graph without od-bringup: every reply writer of the service seen when the
-  request was sent has left (its lease expired), or a new one appeared (a restarted server: the
-  request went to the old one).
+- the graph: every reply writer of the service seen when the request was sent has left (its
+  lease expired), or a new one appeared.
 
-Without either sign the caller's own deadline still ends the wait.
+A new reply writer while the supervisor's pid is the one of the send means the request was sent
+after a restart, to a server the caller had not fully discovered yet (the dead one's endpoints
+linger, so ``service_is_ready`` said yes): such a request may never arrive, and the caller sends
+it again (``Loss.resend``). Planning requests are pure functions of their fields, so a second
+copy is harmless. Without a supervisor a new writer is treated the same way.
+
+Without any sign the caller's own deadline still ends the wait.
 """
 
 from __future__ import annotations
@@ -25,6 +30,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 from od_grasp_planner.ros.graph_diagnostics import DIAGNOSTICS_TOPIC
+
+
+@dataclass(frozen=True)
+class Loss:
+    """Why a request can no longer be answered; ``resend``: its server was already replaced when it
+    was sent (send it again), rather than lost while it was planning (give up)."""
+
+    why: str
+    resend: bool = False
 
 
 @dataclass(frozen=True)
@@ -83,18 +97,18 @@ class ServerWatch:
         """Call right before sending a request to ``service``."""
         return Sent(service, self._writers(service), self.pid())
 
-    def lost(self, sent: Sent) -> str:
-        """Why the request ``sent`` can no longer be answered ('' while it can)."""
+    def lost(self, sent: Sent) -> Loss | None:
+        """Why the request ``sent`` can no longer be answered (None while it can)."""
         if why := self.since(sent.pid):
-            return why
+            return Loss(why)
         if not sent.writers:  # none known at the send (discovery not there yet): nothing to compare with
-            return ""
+            return None
         writers = self._writers(sent.service)
         if not (sent.writers & writers):
-            return f"the server of {sent.service} left the graph ({self.node_name} died?)"
+            return Loss(f"the server of {sent.service} left the graph ({self.node_name} died?)")
         if writers - sent.writers:
-            return f"a new server of {sent.service} appeared ({self.node_name} restarted?)"
-        return ""
+            return Loss(f"a new server of {sent.service} appeared ({self.node_name} restarted?)", resend=True)
+        return None
 
 
 def wait_until_up(watch: ServerWatch, timeout_s: float) -> str:

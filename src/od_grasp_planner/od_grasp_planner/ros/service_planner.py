@@ -26,6 +26,7 @@ MOTION_SERVICE = "/od/plan_motion"
 
 
 ANSWER_GRACE_S = 2.0  # waited past the request's deadline for the planner's DEADLINE_PASSED answer
+MAX_SENDS = 3  # a request is sent again (server_watch.Loss.resend) at most this many times in all
 
 
 class PlannerUnavailable(RuntimeError):
@@ -38,10 +39,12 @@ class PlanDeadlinePassed(PlannerUnavailable):
 
 class ServicePlanner:
     """``timeout_s``: each request's deadline (sent with it, so the planner drops a late one).
-    ``watch`` (server_watch.ServerWatch, optional): ends a wait at once when planner_node dies."""
+    ``watch`` (server_watch.ServerWatch, optional): ends a wait at once when planner_node dies, and
+    sends a request again when it went to a server that had already been replaced."""
 
     def __init__(self, node: Node, callback_group=None, timeout_s: float = 60.0, watch=None):
         self.node, self.timeout_s, self.watch = node, timeout_s, watch
+        self.resends = 0  # requests sent again because their server had been replaced (server_watch.Loss)
         self.table_client = node.create_client(PlanClearTable, PLAN_SERVICE, callback_group=callback_group)
         self.motion_client = node.create_client(PlanMotion, MOTION_SERVICE, callback_group=callback_group)
 
@@ -56,23 +59,35 @@ class ServicePlanner:
         if not client.service_is_ready():
             raise PlannerUnavailable(f"planning service {service} is not available (is planner_node running?)")
         request.deadline = deadline_to_msg(self.node.get_clock(), self.timeout_s)
-        sent = self.watch.sent(service) if self.watch is not None else None
-        future = client.call_async(request)
-        deadline, next_look = time.monotonic() + self.timeout_s + ANSWER_GRACE_S, time.monotonic() + 0.2
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.001)
-            if sent is not None and time.monotonic() > next_look and not future.done():
-                next_look = time.monotonic() + 0.2
-                if why := self.watch.lost(sent):  # issue 13: a dead planner never answers; do not wait it out
-                    client.remove_pending_request(future)
-                    raise PlannerUnavailable(f"{why}: the {service} request is lost")
-        if not future.done():
+        give_up = time.monotonic() + self.timeout_s + ANSWER_GRACE_S
+        for sends in range(1, MAX_SENDS + 1):
+            sent = self.watch.sent(service) if self.watch is not None else None
+            future = client.call_async(request)
+            loss = self._wait(future, sent, give_up)
+            if future.done():
+                break
             client.remove_pending_request(future)
-            raise PlannerUnavailable(f"planning service {service} did not answer within {self.timeout_s:.0f} s")
+            if loss is None:
+                raise PlannerUnavailable(f"planning service {service} did not answer within {self.timeout_s:.0f} s")
+            if not loss.resend or sends == MAX_SENDS:
+                raise PlannerUnavailable(f"{loss.why}: the {service} request is lost")
+            self.resends += 1
+            self.node.get_logger().warning(f"{loss.why}: sending the {service} request again")
         response = future.result()
         if response.error_code == ErrorCode.DEADLINE_PASSED:
             raise PlanDeadlinePassed(f"{service}: {response.message} (deadline {self.timeout_s:.0f} s)")
         return response
+
+    def _wait(self, future, sent, give_up: float):
+        """Wait for ``future`` until ``give_up`` (monotonic s); the watch's Loss if it saw one first."""
+        next_look = time.monotonic() + 0.2
+        while not future.done() and time.monotonic() < give_up:
+            time.sleep(0.001)
+            if sent is not None and time.monotonic() > next_look and not future.done():
+                next_look = time.monotonic() + 0.2
+                if loss := self.watch.lost(sent):  # issue 13: a dead planner never answers; do not wait it out
+                    return loss
+        return None
 
     def plan_table(self, scene, method: str, start_q: np.ndarray, excluded_grasps=frozenset(),
                    whole_table: bool = False) -> TablePlan:

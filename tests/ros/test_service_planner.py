@@ -1,0 +1,108 @@
+"""ServicePlanner's waits (issue 13): a request that went to a server already replaced is sent
+again and answered; a request lost to a death is not resent; built from stand-ins for the
+client, the watch and the node."""
+
+from types import SimpleNamespace
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rclpy.clock import Clock  # noqa: E402
+
+from od_grasp_planner.ros.server_watch import Loss  # noqa: E402
+from od_grasp_planner.ros.service_planner import MAX_SENDS, PlannerUnavailable, ServicePlanner  # noqa: E402
+from od_interfaces_py.srv import PlanMotion  # noqa: E402
+
+SERVICE = "/od/plan_motion"
+
+
+class Future:
+    def __init__(self, answer=None):
+        self.answer = answer
+
+    def done(self) -> bool:
+        return self.answer is not None
+
+    def result(self):
+        return self.answer
+
+
+class Client:
+    """Answers the ``answered_at``-th request (1-based; 0: none); records every send and removal."""
+
+    def __init__(self, answered_at: int):
+        self.answered_at, self.sent, self.removed = answered_at, [], []
+
+    def service_is_ready(self) -> bool:
+        return True
+
+    def call_async(self, request):
+        self.sent.append(request)
+        ok = len(self.sent) == self.answered_at
+        return Future(PlanMotion.Response(error_code=0, message="planned") if ok else None)
+
+    def remove_pending_request(self, future) -> None:
+        self.removed.append(future)
+
+
+class Watch:
+    """Reports ``loss`` for every send."""
+
+    def __init__(self, loss: Loss | None):
+        self.loss = loss
+
+    def sent(self, service: str):
+        return SimpleNamespace(service=service)
+
+    def lost(self, _sent):
+        return self.loss
+
+
+class Node:
+    def __init__(self):
+        self.warnings: list[str] = []
+
+    def create_client(self, *_args, **_kwargs):
+        return None
+
+    def get_clock(self) -> Clock:
+        return Clock()
+
+    def get_logger(self):
+        return SimpleNamespace(warning=self.warnings.append)
+
+
+def _planner(loss: Loss | None, answered_at: int, timeout_s: float = 1.0):
+    node = Node()
+    planner = ServicePlanner(node, timeout_s=timeout_s, watch=Watch(loss))
+    return planner, Client(answered_at), node
+
+
+def test_a_request_to_a_replaced_server_is_sent_again_and_answered():
+    planner, client, node = _planner(Loss("a new server appeared", resend=True), answered_at=2)
+    response = planner._call(client, SERVICE, PlanMotion.Request())
+    assert response.message == "planned" and len(client.sent) == 2 and len(client.removed) == 1
+    assert planner.resends == 1 and node.warnings == [f"a new server appeared: sending the {SERVICE} request again"]
+    assert client.sent[0].deadline == client.sent[1].deadline  # the same request, the same deadline
+
+
+def test_resends_are_bounded():
+    planner, client, _ = _planner(Loss("a new server appeared", resend=True), answered_at=0)
+    with pytest.raises(PlannerUnavailable, match=f"a new server appeared: the {SERVICE} request is lost"):
+        planner._call(client, SERVICE, PlanMotion.Request())
+    assert len(client.sent) == MAX_SENDS == len(client.removed)
+
+
+def test_a_request_lost_to_a_death_is_not_sent_again():
+    planner, client, _ = _planner(Loss("planner_node is down"), answered_at=2)
+    with pytest.raises(PlannerUnavailable, match="planner_node is down"):
+        planner._call(client, SERVICE, PlanMotion.Request())
+    assert len(client.sent) == 1 and planner.resends == 0
+
+
+def test_no_sign_and_no_answer_ends_at_the_deadline():
+    planner, client, _ = _planner(None, answered_at=0, timeout_s=0.01)
+    with pytest.raises(PlannerUnavailable, match="did not answer"):
+        planner._call(client, SERVICE, PlanMotion.Request())
+    assert len(client.sent) == 1
