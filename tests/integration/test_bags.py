@@ -15,17 +15,6 @@ from tests.conftest import published_scene_files
 pytestmark = [pytest.mark.ros, pytest.mark.integration, pytest.mark.slow]
 
 
-# The replay bring-up and live-recording cases lose service replies when a bring-up's shared-memory
-# clean-up (process_supervision.remove_stale_shm_files) deletes the port mutex of a participant
-# that started before it, here this test's client: a later participant then takes that port's
-# id ("RTPS_TRANSPORT_SHM open_and_lock_file failed"). Keeping live ports' mutexes fixed these
-# two cases but broke restarts after SIGKILL in the full suite (2026-12-16), so the clean-up is
-# unchanged and the two cases run only when asked for.
-graph_service_cases = pytest.mark.skipif(os.environ.get("OD_BAG_GRAPH_TESTS") != "1",
-                                         reason="set OD_BAG_GRAPH_TESTS=1 (a bring-up's shared-memory clean-up "
-                                                "breaks a client started before it; see the comment above)")
-
-
 def _call(client, request, timeout_s: float = 30.0, attempts: int = 4):
     """A service reply, sending the request again when none comes within ``timeout_s`` (on a loaded
     machine a new client can be discovered by the server only after its first request)."""
@@ -85,7 +74,6 @@ def test_capture_info_replay_round_trip_agrees_with_od_plan(published_bag, ros_d
         assert doc["order"] == expected["order"] and doc["grasp"]["object"] == expected["grasp"]["object"]
 
 
-@graph_service_cases
 def test_the_replay_bringup_plans_the_replayed_table(published_bag, ros_domain_id, client_node, tmp_path):
     import time
 
@@ -123,7 +111,6 @@ def _wait(predicate, timeout_s: float) -> bool:
     return predicate()
 
 
-@graph_service_cases
 def test_a_bag_recorded_from_the_live_graph_replays_into_a_fresh_graph_with_the_same_plan(
         ros_domain_id, client_node, tmp_path, monkeypatch, catalogue):
     import threading

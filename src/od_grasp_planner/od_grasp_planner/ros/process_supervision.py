@@ -52,13 +52,50 @@ def _open_shm_files() -> set[str]:
     return in_use
 
 
+def _shm_family(name: str) -> str:
+    """The Fast DDS object a /dev/shm file belongs to: 'fastrtps_port7021' for the port's segment,
+    its lock files ('_el', '_sl') and its mutex ('sem.fastrtps_port7021_mutex')."""
+    name = name.removeprefix("sem.")
+    for suffix in ("_mutex", "_el", "_sl"):
+        name = name.removesuffix(suffix)
+    return name
+
+
+def _semaphore_value(path: Path) -> int | None:
+    """The count of a POSIX named semaphore file (glibc on 64-bit Linux: the first 32-bit word of
+    ``struct new_sem``); None when it cannot be read."""
+    try:
+        head = path.read_bytes()[:4]
+    except OSError:
+        return None
+    return int.from_bytes(head, "little") if len(head) == 4 else None
+
+
 def remove_stale_shm_files() -> list[str]:
-    """Delete Fast DDS shared-memory files that no live process holds open; return their names."""
+    """Delete Fast DDS shared-memory files of objects whose owner is gone; return their names.
+
+    A port or segment is owned by the participant that holds its listener lock (``..._el``) open;
+    writers to it map the segment too, so "mapped by someone" does not mean alive. A port's named
+    mutex (``sem.fastrtps_portN_mutex``) is open only while a participant opens the port, so alone
+    it looks free even when the port is alive: deleting it (the clean-up did until 2026-12-16, at
+    every bring-up and every node restart) lost the service replies of a client started before a
+    bring-up. So:
+
+    - files of an object whose listener lock is held are kept, except a mutex left locked (count
+      0) that no live process has open: its locker died in the few microseconds it holds it, and
+      the port could never be opened again;
+    - of the other objects (a killed node's port), every file nobody has open or mapped goes.
+    """
     in_use = _open_shm_files()
+    names = {Path(path).name for path in in_use}
+    owned = {_shm_family(n) for n in names if n.endswith("_el")}
     removed = []
     for pattern in SHM_PATTERNS:
         for path in SHM_DIR.glob(pattern):
             if str(path) in in_use:
+                continue
+            stuck = path.name.endswith("_mutex") and _semaphore_value(path) == 0
+            if _shm_family(path.name) in owned and not stuck:
                 continue
             try:
                 path.unlink()
