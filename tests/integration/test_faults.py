@@ -67,6 +67,20 @@ def test_plan_on_an_empty_table_and_unknown_method(graph, client_node):
     assert not reply.success and "unknown method 'astar'" in reply.message
 
 
+def test_plan_on_an_observation_that_could_not_be_perceived_is_refused(graph, client_node):
+    """An ObjectPoseArray whose status is not OK says nothing could be seen: planner_node used to
+    plan it as an empty table (NO_OBJECTS); now MISSING_INPUT, naming the status."""
+    from od_interfaces_py.msg import ObjectPoseArray
+    from od_interfaces_py.srv import PlanClearTable
+
+    blind = ObjectPoseArray(status=ObjectPoseArray.NO_TABLE, message="no table plane found")
+    blind.header.frame_id = "world"
+    reply = _call(client_node, PlanClearTable, "/od/plan_clear_table",
+                  PlanClearTable.Request(method="od", use_given_objects=True, objects=blind))
+    assert not reply.success and reply.error_code == PlanClearTable.Response.MISSING_INPUT, reply.message
+    assert "could not be perceived (status 4: no table plane found)" in reply.message
+
+
 def test_plan_with_nan_or_unknown_input_then_success(graph, client_node):
     from od_grasp_planner.robot_description import HOME_JOINTS
     from od_interfaces_py.msg import ObjectPose, ObjectPoseArray

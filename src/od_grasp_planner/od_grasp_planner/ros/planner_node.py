@@ -133,6 +133,9 @@ class PlannerNode(Node):
             raise InvalidInput(ErrorCode.MISSING_INPUT, f"no objects received yet on {OBJECT_TOPICS[p.object_source]}")
         else:
             objects, t_obj = self._objects
+        if objects.status != ObjectPoseArray.OK:  # nothing could be seen: not an empty table
+            raise InvalidInput(ErrorCode.MISSING_INPUT, f"the observation could not be perceived (status "
+                               f"{objects.status}: {objects.message or 'no reason given'}); re-observe")
         scene = mc.msg_to_scene(objects, self.planner.catalogue)
         if not scene.objects:
             raise InvalidInput(ErrorCode.NO_OBJECTS, "the table is empty: no objects to plan for")
