@@ -8,7 +8,7 @@ from od_grasp_planner.in_process_planner import InProcessPlanner
 from od_grasp_planner.outcomes import ErrorCode
 from od_grasp_planner.pipeline import PlannerContext
 from od_grasp_planner.scene_files import Scene, SceneObject
-from od_grasp_planner.table_changes import fallen_objects, with_hidden
+from od_grasp_planner.table_changes import fallen_objects, relabelled, with_hidden
 
 
 def _scene(**poses):
@@ -27,6 +27,21 @@ def test_fallen_rule():
     assert sorted(fallen_objects(before, after, exclude="leshi")) == ["binggan", "mofang", "weiquan"]
     left = _scene(wangwang=(0.81, 0.10, 0.065))
     assert fallen_objects(_scene(wangwang=(0.79, 0.10, 0.065)), left) == ["wangwang"]
+
+
+def test_an_object_seen_under_another_name_where_it_was_is_not_fallen():
+    """Soak goal 72 (2026-12-16): perception called the long box mofang for one observation, then
+    dingshuji again; the run reported mofang fallen, an object never on the table."""
+    before = _scene(binggan=(0.65, 0.0, 0.1025), mofang=(0.60, 0.08, 0.03))
+    after = _scene(dingshuji=(0.62, 0.07, 0.03))  # binggan picked; the same box, its right name
+    assert relabelled(before, after, exclude="binggan") == {"mofang": "dingshuji"}
+    assert fallen_objects(before, after, exclude="binggan") == []
+    far = _scene(dingshuji=(0.60, 0.15, 0.03))  # 7 cm away: another object, and mofang is gone
+    assert fallen_objects(before, far, exclude="binggan") == ["mofang"]
+    off = _scene(dingshuji=(0.60, 0.08, -0.3))  # under the table: 33 cm lower, no match
+    assert fallen_objects(before, off, exclude="binggan") == ["mofang"]
+    both = _scene(mofang=(0.60, 0.08, 0.03), dingshuji=(0.62, 0.07, 0.03))  # names seen before never match
+    assert relabelled(before, both, exclude="binggan") == {}
 
 
 def test_unknown_method_is_refused_before_anything_moves(catalogue):
