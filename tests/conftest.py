@@ -74,12 +74,25 @@ def ros_domain_id() -> int:
 
 @pytest.fixture(scope="session")
 def ros_context():
-    """rclpy initialised once for the session, with stale shared-memory files removed first."""
+    """rclpy initialised once for the session, with stale shared-memory files removed first.
+
+    The test process publishes clouds (replays) as od-bag play does, with the large-data Fast DDS
+    profile (large_data_transport.py): with the default 512 KB shared-memory segment a 0.8 MB cloud
+    goes out as UDP fragments, and on a loaded machine every one of 40 resends to a replay graph's
+    perception_node was lost (test_bags, 2026-12-16). The profile is read once, when rclpy.init
+    creates this process's participant with its first node; the nodes the tests start do not
+    inherit it.
+    """
     rclpy = pytest.importorskip("rclpy")
+    from od_grasp_planner.ros.large_data_transport import ENV, use_large_data_profile
     from od_grasp_planner.ros.process_supervision import remove_stale_shm_files
 
     remove_stale_shm_files()
+    set_here = use_large_data_profile() is not None
     rclpy.init()
+    rclpy.create_node(f"test_participant_{os.getpid()}").destroy_node()  # the participant, with the profile
+    if set_here:
+        os.environ.pop(ENV, None)
     yield rclpy
     rclpy.try_shutdown()
 

@@ -147,12 +147,8 @@ def _run(args, bag: Bag) -> int:
     domain = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     t0 = time.perf_counter()
-    try:
-        graph = Bringup(config, domain)
-        graph.start()
-    except BringupError as exc:
-        print(f"od-replay: {exc}", file=sys.stderr)
-        return 1
+    # The client's participant first, so that discovery runs while the nodes start (the shared-memory
+    # clean-up of the bring-up keeps a live participant's files).
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node(f"od_replay_{os.getpid()}", context=context)
@@ -160,9 +156,16 @@ def _run(args, bag: Bag) -> int:
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
-    phases = {"bring-up": time.perf_counter() - t0}
+    graph, phases = None, {}
     try:
         client = ReplayClient(node, bag, args.rate)
+        try:
+            graph = Bringup(config, domain)
+            graph.start()
+        except BringupError as exc:
+            print(f"od-replay: {exc}", file=sys.stderr)
+            return 1
+        phases["bring-up"] = time.perf_counter() - t0
         # The planner's start joints come from the replayed /joint_states: its subscription must match first.
         client.player.wait_for_subscribers([CLOUD_TOPIC, JOINT_STATES_TOPIC], 30.0)
         phases["discovery"] = time.perf_counter() - t0 - sum(phases.values())
@@ -189,10 +192,11 @@ def _run(args, bag: Bag) -> int:
         node.destroy_node()
         context.try_shutdown()
         t_stop = time.perf_counter()
-        _interrupt_all(graph)
-        graph.stop()
+        if graph is not None:
+            _interrupt_all(graph)
+            graph.stop()
         phases["shutdown"] = time.perf_counter() - t_stop
-        if args.timings:
+        if args.timings and graph is not None:
             print("od-replay: " + ", ".join(f"{k} {v:.2f} s" for k, v in phases.items())
                   + f"; total {time.perf_counter() - t0:.2f} s", file=sys.stderr)
 
