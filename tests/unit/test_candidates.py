@@ -10,6 +10,7 @@ from od_grasp_planner.candidates import (
     CandidateParams,
     _candidate_records,
     _hits_table,
+    candidate_mask,
     _overlaps_aligned_box,
     select_candidates,
 )
@@ -91,6 +92,32 @@ def test_table_test_matches_the_separating_axis_test_near_the_edges():
                                               tips[i, :3, :3] @ centre + tips[i, :3, 3], tips[i, :3, :3], half))
     assert np.array_equal(got, expected)
     assert 50 < expected.sum() < k - 50
+
+
+def test_batched_mask_equals_the_reference_formulas_bit_for_bit():
+    """candidate_mask (angles written out per component, the table test of the grasp and pre-grasp
+    frames sharing their rotations) gives the values of angle_between and of _hits_table on the
+    concatenated frames, exactly."""
+    rng = np.random.default_rng(11)
+    k = 3000
+    tips = np.tile(np.eye(4), (k, 1, 1))
+    q = rng.normal(size=(k, 4))
+    tips[:, :3, :3] = quaternion_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    tips[:, :3, 3] = np.column_stack([rng.uniform(0.4, 0.9, k), rng.uniform(-0.3, 0.3, k), rng.uniform(0.0, 0.25, k)])
+    opening = rng.uniform(0.0, 0.14, k)
+    position = tips[:, :3, 3] + rng.normal(0.0, 0.03, (k, 3))
+    position[:5, :2] = 0.0  # zero bearings: angle 0 by convention
+    params = CandidateParams()
+    keep, score = candidate_mask(tips, opening, position, [], params)
+    a, bearing = tips[:, :3, 0], position * np.array([1.0, 1.0, 0.0])
+    pre = tips.copy()
+    pre[:, :3, 3] -= params.approach_distance_m * a
+    expected = (angle_between(a, bearing) < 1.6) & (angle_between(a, np.array([0.0, 0.0, -1.0])) < 1.6)
+    expected &= (tips[:, 2, 3] >= 0.025) & (pre[:, 2, 3] >= 0.025)
+    expected &= ~(_hits_table(tips, opening, params) | _hits_table(pre, opening, params))
+    assert np.array_equal(keep, expected) and 300 < keep.sum() < k - 300
+    reference = 1.0 - np.linalg.norm(pre[:, :3, 3] - np.array([0.0, 0.0, 0.1]), axis=1) + np.cos(angle_between(a, bearing))
+    assert np.array_equal(score, reference)
 
 
 def test_aligned_box_test_is_the_separating_axis_test():

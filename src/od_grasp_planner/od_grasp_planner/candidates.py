@@ -22,18 +22,19 @@ Relative pose score (p = pre-grasp position, the authors' stored grasps being pr
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
-from od_grasp_planner.grasp_database import GraspDatabase, gripper_boxes_batch
+from od_grasp_planner.grasp_database import GraspDatabase, GraspSet, gripper_boxes_batch
 from od_grasp_planner.grasp_stability import gripper_overlaps_object
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.plan_types import GraspCandidate
 from od_grasp_planner.robot_description import APPROACH_DISTANCE_M, FINGER_WIDTH_M, FINGERTIP_AHEAD_M
 from od_grasp_planner.scene_files import TABLE_CENTRE_XY, TABLE_TOP_Z, Scene
 from od_grasp_planner.shape_symmetry import canonical_world_from_object
-from od_grasp_planner.transforms import angle_between, invert_transform
+from od_grasp_planner.transforms import invert_transform
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,34 @@ class CandidateParams:
 
 
 def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: CandidateParams) -> np.ndarray:
-    """(K,) bool: a gripper box at these tip frames overlaps the table box.
+    """(K,) bool: a gripper box at these tip frames overlaps the table box (see _frames_hit_table)."""
+    local = np.stack([c for c, _ in gripper_boxes_batch(opening)])
+    return _frames_hit_table(world_from_tip[:, :3, :3], world_from_tip[None, :, :3, 3], local, params)[0]
+
+
+_BOX_HALVES = np.stack([h[0] for _, h in gripper_boxes_batch(np.zeros(1))])  # (3, 3): the same for every opening
+_LOCAL_BOXES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _local_box_centres(grasps: GraspSet) -> np.ndarray:
+    """(3, K, 3) centres of the palm, finger and tip boxes in each grasp's tip frame at its opening
+    (gripper_boxes_batch), computed once per grasp set (the database's sets do not change)."""
+    local = _LOCAL_BOXES.get(grasps)
+    if local is None:
+        local = np.stack([c for c, _ in gripper_boxes_batch(grasps.opening_m)])
+        local.flags.writeable = False
+        _LOCAL_BOXES[grasps] = local
+    return local
+
+
+def _frames_hit_table(rot: np.ndarray, pos: np.ndarray, local: np.ndarray, params: CandidateParams) -> np.ndarray:
+    """(F, K) bool: a gripper box at tip frame (rot[k], pos[f, k]) overlaps the table box.
+
+    Args:
+        rot: (K, 3, 3) tip rotations, shared by the F positions of a grasp (grasp, pre-grasp).
+        pos: (F, K, 3) tip positions, metres.
+        local: (3, K, 3) box centres in the tip frame (palm, fingers, tip; _local_box_centres).
+        params: the table box.
 
     A box whose z range meets the table slab and whose xy extent lies inside the table rectangle
     overlaps it; one crossing the rectangle's edge gets the exact separating-axis test. The box
@@ -62,23 +90,21 @@ def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: Candida
     """
     half_table = np.array([*params.table_half_size_xy_m, params.table_thickness_m / 2])
     centre_table = np.array([*params.table_centre_xy_m, params.table_top_z_m - params.table_thickness_m / 2])
-    rot, pos = world_from_tip[:, :3, :3], world_from_tip[:, :3, 3]
-    boxes = gripper_boxes_batch(opening)
-    local = np.stack([c for c, _ in boxes])  # (3, K, 3): palm, fingers, tip frame
-    halves = np.stack([h[0] for _, h in boxes])  # (3, 3): the same half sizes for every opening
+    halves = _BOX_HALVES
     # Heights first: most boxes are above the table slab, and only those in it need the rest.
-    centre_z = pos[None, :, 2] + rot[None, :, 2, 0] * local[:, :, 0]  # (3, K)
+    offset_z = rot[None, :, 2, 0] * local[:, :, 0]  # (3, K): the same for every position of a grasp
     reach_z = np.abs(rot[None, :, 2, 0]) * halves[:, None, 0]
+    centre_z = pos[None, :, :, 2] + offset_z[:, None, :]  # (3, F, K)
     for j in (1, 2):
-        centre_z += rot[None, :, 2, j] * local[:, :, j]
+        centre_z += (rot[None, :, 2, j] * local[:, :, j])[:, None, :]
         reach_z += np.abs(rot[None, :, 2, j]) * halves[:, None, j]
     hit = np.zeros(centre_z.shape, dtype=bool)
-    slab_b, slab_k = np.nonzero(np.abs(centre_z - centre_table[2]) <= reach_z + half_table[2])
+    slab_b, slab_f, slab_k = np.nonzero(np.abs(centre_z - centre_table[2]) <= reach_z[:, None, :] + half_table[2])
     if len(slab_k) == 0:
         return hit.any(axis=0)
     r, c = rot[slab_k, :2], local[slab_b, slab_k]  # (S, 2, 3), (S, 3)
     h = halves[slab_b]
-    centre_xy = pos[slab_k, :2] + r[:, :, 0] * c[:, 0:1]  # (S, 2) world
+    centre_xy = pos[slab_f, slab_k, :2] + r[:, :, 0] * c[:, 0:1]  # (S, 2) world
     reach_xy = np.abs(r[:, :, 0]) * h[:, 0:1]
     for j in (1, 2):
         centre_xy += r[:, :, j] * c[:, j : j + 1]
@@ -86,12 +112,12 @@ def _hits_table(world_from_tip: np.ndarray, opening: np.ndarray, params: Candida
     offset = np.abs(centre_xy - centre_table[:2])
     inside = (offset[:, 0] + reach_xy[:, 0] <= half_table[0]) & (offset[:, 1] + reach_xy[:, 1] <= half_table[1])
     near = (offset[:, 0] <= reach_xy[:, 0] + half_table[0]) & (offset[:, 1] <= reach_xy[:, 1] + half_table[1])
-    hit[slab_b, slab_k] = inside
+    hit[slab_b, slab_f, slab_k] = inside
     edge = np.flatnonzero(near & ~inside)
     if len(edge):
-        eb, ek = slab_b[edge], slab_k[edge]
-        centre = np.column_stack([centre_xy[edge], centre_z[eb, ek]])
-        hit[eb, ek] = _overlaps_aligned_box(half_table, centre - centre_table, rot[ek], halves[eb])
+        eb, ef, ek = slab_b[edge], slab_f[edge], slab_k[edge]
+        centre = np.column_stack([centre_xy[edge], centre_z[eb, ef, ek]])
+        hit[eb, ef, ek] = _overlaps_aligned_box(half_table, centre - centre_table, rot[ek], halves[eb])
     return hit.any(axis=0)
 
 
@@ -119,7 +145,7 @@ def _overlaps_aligned_box(half_a: np.ndarray, offset: np.ndarray, axes_b: np.nda
 
 def candidate_mask(world_from_grasp: np.ndarray, opening: np.ndarray, object_position: np.ndarray,
                    lower_side_tests: list[tuple[slice, np.ndarray, np.ndarray]],
-                   params: CandidateParams) -> tuple[np.ndarray, np.ndarray]:
+                   params: CandidateParams, local_boxes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Filters and score for the grasps of several objects at once (module docstring).
 
     Args:
@@ -129,30 +155,42 @@ def candidate_mask(world_from_grasp: np.ndarray, opening: np.ndarray, object_pos
         lower_side_tests: (rows, o (3,), u (3,)) per tilted elongated object: its grasps' rows and
             the unit vector u perpendicular to its main axis that points most upward.
         params: filter settings.
+        local_boxes: (3, K, 3) gripper box centres in the tip frames (_local_box_centres), or
+            None to compute them from ``opening``.
     Returns:
         keep (K,) bool and score S(P) (K,).
+
+    The angles are transforms.angle_between's, written out per component (the same products and
+    sums in the same order, so the same values): the bearing b = (o_x, o_y, 0) and -z.
     """
     a = world_from_grasp[:, :3, 0]
     grasp_pos = world_from_grasp[:, :3, 3]
     pre_pos = grasp_pos - params.approach_distance_m * a
-    bearing = object_position.copy()
-    bearing[:, 2] = 0.0
-    norm_a = np.linalg.norm(a, axis=-1)
-    bearing_angle = angle_between(a, bearing, norm_a)
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    norm_a = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    o0, o1 = object_position[:, 0], object_position[:, 1]
+    denom = norm_a * np.sqrt(o0 * o0 + o1 * o1)
+    positive = denom > 0
+    cos = np.clip((a0 * o0 + a1 * o1) / np.where(positive, denom, 1.0), -1.0, 1.0)
+    bearing_angle = np.where(positive, np.arccos(cos), 0.0)
     keep = bearing_angle < params.max_bearing_angle_rad
-    keep &= angle_between(a, np.array([0.0, 0.0, -1.0]), norm_a) < params.max_downward_angle_rad
+    positive = norm_a > 0
+    down = np.where(positive, np.arccos(np.clip(-a2 / np.where(positive, norm_a, 1.0), -1.0, 1.0)), 0.0)
+    keep &= down < params.max_downward_angle_rad
     for rows, o, up in lower_side_tests:
         keep[rows] &= (pre_pos[rows] - o) @ up >= -1e-9
     min_z = params.table_top_z_m + params.table_clearance_m
     keep &= (grasp_pos[:, 2] >= min_z) & (pre_pos[:, 2] >= min_z)
     idx = np.flatnonzero(keep)
     if len(idx):
-        world_from_pre = world_from_grasp[idx]
-        world_from_pre[:, :3, 3] = pre_pos[idx]
-        both = np.concatenate([world_from_grasp[idx], world_from_pre])
-        blocked = _hits_table(both, np.concatenate([opening[idx], opening[idx]]), params).reshape(2, -1).any(axis=0)
+        if local_boxes is None:
+            local_boxes = np.stack([c for c, _ in gripper_boxes_batch(opening)])
+        pos = np.stack([grasp_pos[idx], pre_pos[idx]])  # (2, n, 3): at the grasp and at the pre-grasp
+        blocked = _frames_hit_table(world_from_grasp[idx, :3, :3], pos, local_boxes[:, idx], params).any(axis=0)
         keep[idx[blocked]] = False
-    score = 1.0 - np.linalg.norm(pre_pos - np.asarray(params.score_reference_m), axis=1) + np.cos(bearing_angle)
+    reference = params.score_reference_m
+    d0, d1, d2 = pre_pos[:, 0] - reference[0], pre_pos[:, 1] - reference[1], pre_pos[:, 2] - reference[2]
+    score = 1.0 - np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + np.cos(bearing_angle)
     return keep, score
 
 
@@ -293,7 +331,8 @@ def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabas
         if up is not None:
             lower_side_tests.append((rows, world_from_object[:3, 3], up))
     opening = np.concatenate([g.opening_m for _, _, g in sets])
-    keep, score = candidate_mask(world_from_grasp, opening, object_position, lower_side_tests, params)
+    local_boxes = np.concatenate([_local_box_centres(g) for _, _, g in sets], axis=1)
+    keep, score = candidate_mask(world_from_grasp, opening, object_position, lower_side_tests, params, local_boxes)
     kept = np.flatnonzero(keep)
     owner = np.repeat(np.arange(len(sets)), counts)[kept]
     local = kept - np.asarray(starts[:-1])[owner]

@@ -222,14 +222,23 @@ def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.nd
     return od
 
 
-def _with_obstruction(candidate: GraspCandidate, total: float) -> GraspCandidate:
-    """dataclasses.replace(candidate, obstruction=total), built directly: replace() costs ~3 us a call."""
-    if type(candidate) is not GraspCandidate:
-        return dataclasses.replace(candidate, obstruction=total)
-    out = object.__new__(GraspCandidate)
-    fields = candidate.__dict__.copy()
-    fields["obstruction"] = total
-    object.__setattr__(out, "__dict__", fields)
+def _with_obstruction(candidates: list[GraspCandidate], totals: list[float]) -> list[GraspCandidate]:
+    """[dataclasses.replace(c, obstruction=t)] for the pairs, built directly (replace() costs ~3 us
+    a call); a candidate whose T(P) is already recorded is reused as it is (frozen records)."""
+    new, set_attr, cls = object.__new__, object.__setattr__, GraspCandidate
+    out = []
+    append = out.append
+    for candidate, total in zip(candidates, totals, strict=True):
+        if candidate.obstruction == total:
+            append(candidate)
+        elif type(candidate) is cls:
+            record = new(cls)
+            fields = candidate.__dict__.copy()
+            fields["obstruction"] = total
+            set_attr(record, "__dict__", fields)
+            append(record)
+        else:
+            append(dataclasses.replace(candidate, obstruction=total))
     return out
 
 
@@ -285,8 +294,6 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
     sums = sums @ candidate_od
     matrix = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1.0)[:, None], 0.0)
     totals = candidate_od.sum(axis=1)
-    # Frozen records: a candidate whose T(P) is already recorded is reused as it is.
-    pairs = zip(candidates, totals.tolist(), strict=True)
-    updated = [c if c.obstruction == t else _with_obstruction(c, t) for c, t in pairs]
+    updated = _with_obstruction(candidates, totals.tolist())
     no_candidates = [name for name, cnt in zip(names, counts, strict=True) if cnt == 0]
     return ObstructionReport(names, matrix, candidate_od, totals, updated, no_candidates)
