@@ -10,8 +10,8 @@ from od_grasp_planner.candidates import (
     CandidateParams,
     _candidate_records,
     _hits_table,
-    candidate_mask,
     _overlaps_aligned_box,
+    candidate_mask,
     select_candidates,
 )
 from od_grasp_planner.grasp_stability import boxes_overlap
@@ -116,7 +116,8 @@ def test_batched_mask_equals_the_reference_formulas_bit_for_bit():
     expected &= (tips[:, 2, 3] >= 0.025) & (pre[:, 2, 3] >= 0.025)
     expected &= ~(_hits_table(tips, opening, params) | _hits_table(pre, opening, params))
     assert np.array_equal(keep, expected) and 300 < keep.sum() < k - 300
-    reference = 1.0 - np.linalg.norm(pre[:, :3, 3] - np.array([0.0, 0.0, 0.1]), axis=1) + np.cos(angle_between(a, bearing))
+    distance = np.linalg.norm(pre[:, :3, 3] - np.array([0.0, 0.0, 0.1]), axis=1)
+    reference = 1.0 - distance + np.cos(angle_between(a, bearing))
     assert np.array_equal(score, reference)
 
 

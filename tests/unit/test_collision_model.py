@@ -147,17 +147,43 @@ def test_batched_path_checks_decide_every_state_as_one_by_one_checks(model, cata
     # validity_fn(...).first_invalid batches the forward kinematics of long paths; the first
     # invalid state must be the one the one-by-one check finds, for plain and transit checks,
     # below and above the batching threshold.
-    model.set_scene(Scene([SceneObject("leshi", np.array([0.6, 0.1, 0.123, 0, 0, 0, 1])),
-                           SceneObject("mofang", np.array([0.55, -0.1, 0.05, 0, 0, 0, 1]))]))
+    # The one-by-one answers come from a second model, so that the first one's remembered
+    # states (CollisionModel._known) do not answer for its batched checks.
+    scene = Scene([SceneObject("leshi", np.array([0.6, 0.1, 0.123, 0, 0, 0, 1])),
+                   SceneObject("mofang", np.array([0.55, -0.1, 0.05, 0, 0, 0, 1]))])
+    model.set_scene(scene)
+    reference = CollisionModel(catalogue)
+    reference.set_scene(scene)
     rng = np.random.default_rng(9)
     qs = rng.uniform([-1.5, -1.0, -1.0, -2.0, -2.0, -3.0], [1.5, 1.5, 1.2, 2.0, 2.0, 3.0], (400, 6))
     plain = model.validity_fn(0.08)
     transit, _ = model.transit_validity_fn(HOME_JOINTS, DROP_JOINTS, 0.08)
-    for fn in (plain, transit):
-        one_by_one = np.array([fn(q) for q in qs])
+    plain_ref = reference.validity_fn(0.08)
+    transit_ref, _ = reference.transit_validity_fn(HOME_JOINTS, DROP_JOINTS, 0.08)
+    for fn, fn_ref in ((plain, plain_ref), (transit, transit_ref)):
+        one_by_one = np.array([fn_ref(q) for q in qs])
         assert 0 < one_by_one.sum() < len(qs)
         for start, length in ((0, 3), (0, 400), (17, 60), (100, 7), (200, 8)):
             window = one_by_one[start:start + length]
             expected = -1 if window.all() else int(np.argmin(window))
             assert fn.first_invalid(qs[start:start + length]) == expected
         assert fn.first_invalid(qs[one_by_one]) == -1
+
+
+def test_remembered_states_are_forgotten_when_the_world_or_the_hand_changes(model, catalogue):
+    q = HOME_JOINTS
+    flange = forward_kinematics(q, tool_offset_m=0.0)[:3, 3]
+    model.set_scene(Scene())
+    assert model.is_valid(q) and model.first_invalid(np.tile(q, (10, 1))) == -1
+    model.set_scene(Scene([], [(flange, np.array([0.02, 0.02, 0.02]))]))
+    assert not model.is_valid(q) and model.first_invalid(np.tile(q, (10, 1))) == 0
+    # the same state at another opening is another question
+    centre = np.array([0.60, 0.0, 0.02 + 0.0825])
+    model.set_scene(Scene([SceneObject("binggan", np.concatenate([centre, [0, 0, 0, 1]]))]))
+    grasp = inverse_kinematics(_tip_pose(centre))[0]
+    assert model.is_valid(grasp, opening_m=0.09) and not model.is_valid(grasp, opening_m=0.05)
+    # carrying the can: the state that was free (the can ignored) now pushes it into the table
+    lowered = inverse_kinematics(_tip_pose(centre - [0.0, 0.0, 0.02]))[0]
+    assert model.is_valid(lowered, opening_m=0.09, ignore=("binggan",))
+    model.attach("binggan", grasp)
+    assert not model.is_valid(lowered, opening_m=0.09, ignore=("binggan",))

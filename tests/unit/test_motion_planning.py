@@ -171,3 +171,16 @@ def test_cartesian_line_stays_on_the_branch_and_stops_at_an_obstacle():
     plain = plan_cartesian_line(q0, start, end, lambda q: fn(q), step_m=0.005)
     np.testing.assert_array_equal(plain.path, line.path)
     assert (plain.fraction, plain.reason) == (line.fraction, line.reason)
+
+
+def test_segment_states_equal_interpolating_each_segment_bit_for_bit():
+    from od_grasp_planner.motion_planning import _segment_states
+
+    rng = np.random.default_rng(5)
+    path = np.cumsum(rng.normal(0.0, 0.05, (30, 6)), axis=0)
+    path[7] = path[6]  # a segment of zero length
+    for resolution in (np.deg2rad(0.5), np.deg2rad(1.5), 0.3):
+        segments = [interpolate_joint_path(path[k : k + 2], resolution) for k in range(len(path) - 1)]
+        states, ends = _segment_states(path, resolution)
+        assert np.array_equal(states, np.concatenate(segments))
+        assert np.array_equal(ends, np.cumsum([len(s) for s in segments]))

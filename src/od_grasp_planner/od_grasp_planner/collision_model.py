@@ -48,6 +48,8 @@ STATIC_NAMES = (TABLE_NAME, FLOOR_NAME)
 # Paths at least this long are checked with one batched forward kinematics (link_transforms_many
 # costs about 70 us + 2.5 us a state against 11 us a state one by one).
 BATCH_MIN_STATES = 8
+# Answers remembered per environment (see CollisionModel._known); cleared beyond this many.
+KNOWN_STATES_MAX = 200_000
 GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
 ATTACHED = "attached"  # group name standing for the carried object, if any
 ATTACHED_PREFIX = "attached:"
@@ -244,7 +246,13 @@ class CollisionModel:
         self._link_from_body = np.stack([b.link_from_body for b in bodies])
         self._opening_m = MAX_OPENING_M  # the bodies' finger boxes were built fully open
         # base_link never moves: place it once, update the others on every check.
-        self._moving = [(k, b.obj) for k, b in enumerate(bodies) if b.link != 0]
+        self._moving = [(k, b.obj, fcl.Transform()) for k, b in enumerate(bodies) if b.link != 0]
+        # The answer of every state checked since the environment or the robot's bodies last
+        # changed, by (environment managers, opening, q's bytes): a check is a pure function of
+        # them, and paths revisit states (a segment's ends, its states at both check spacings,
+        # the start of every trial), so a state seen before costs a dictionary look-up.
+        self._known: dict[tuple, bool] = {}
+        self._data = fcl.CollisionData()  # reused while no collision is found (then it is fresh)
         base = bodies[0]
         base.obj.setRotation(base.link_from_body[:3, :3].copy())
         base.obj.setTranslation(base.link_from_body[:3, 3].copy())
@@ -279,9 +287,11 @@ class CollisionModel:
         return world_from_body
 
     def _set_poses(self, rotations: np.ndarray, translations: np.ndarray) -> None:
-        for k, obj in self._moving:
-            obj.setRotation(rotations[k])
-            obj.setTranslation(translations[k])
+        """Move the bodies (one fcl.Transform each, so FCL computes each body's AABB once)."""
+        for k, obj, transform in self._moving:
+            transform.setRotation(rotations[k])
+            transform.setTranslation(translations[k])
+            obj.setTransform(transform)
 
     def is_valid(self, q: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> bool:
         """True when the robot at ``q`` (6,) radians with the given finger opening (metres) touches
@@ -289,23 +299,35 @@ class CollisionModel:
         return self._valid_against(q, opening_m, (self._env_manager(ignore),))
 
     def _valid_against(self, q: np.ndarray, opening_m: float, managers) -> bool:
-        self._place(q, opening_m)
-        return self._placed_valid(managers)
+        q = np.asarray(q, dtype=float)
+        key = (*map(id, managers), float(opening_m), q.tobytes())
+        known = self._known.get(key)
+        if known is None:
+            self._place(q, opening_m)
+            known = self._remember(key, self._placed_valid(managers))
+        return known
+
+    def _remember(self, key: tuple, valid: bool) -> bool:
+        if len(self._known) >= KNOWN_STATES_MAX:
+            self._known.clear()
+        self._known[key] = valid
+        return valid
 
     def _placed_valid(self, managers) -> bool:
         """The check of _valid_against for bodies already placed."""
         self._robot_manager.update()
+        data = self._data
         for manager in managers:
-            data = fcl.CollisionData()
             self._robot_manager.collide(manager, data, fcl.defaultCollisionCallback)
             if data.result.is_collision:
+                self._data = fcl.CollisionData()
                 return False
         for manager_a, manager_b in self._self_managers:
             manager_a.update()
             manager_b.update()
-            data = fcl.CollisionData()
             manager_a.collide(manager_b, data, fcl.defaultCollisionCallback)
             if data.result.is_collision:
+                self._data = fcl.CollisionData()
                 return False
         return True
 
@@ -326,9 +348,14 @@ class CollisionModel:
         world_from_body = link_transforms_many(qs)[:, self._link_index] @ self._link_from_body
         rotations = world_from_body[..., :3, :3].copy()
         translations = world_from_body[..., :3, 3].copy()
+        prefix = (*map(id, managers), float(opening_m))
         for k in range(len(qs)):
-            self._set_poses(rotations[k], translations[k])
-            if not self._placed_valid(managers):
+            key = (*prefix, qs[k].tobytes())
+            known = self._known.get(key)
+            if known is None:
+                self._set_poses(rotations[k], translations[k])
+                known = self._remember(key, self._placed_valid(managers))
+            if not known:
                 return k
         return -1
 

@@ -30,7 +30,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 
@@ -352,8 +351,29 @@ def _first_blocked_segment(path: list[np.ndarray], is_valid_fn: ValidityFn, reso
     in collision, or -1; each segment interpolated on its own, as checking them one by one would."""
     if len(path) < 2:
         return -1
-    segments = [interpolate_joint_path(np.stack([p, q]), resolution_rad) for p, q in pairwise(path)]
-    first = first_invalid_state(np.concatenate(segments), is_valid_fn)
+    states, ends = _segment_states(np.asarray(path, dtype=float), resolution_rad)
+    first = first_invalid_state(states, is_valid_fn)
     if first < 0:
         return -1
-    return int(np.searchsorted(np.cumsum([len(seg) for seg in segments]), first, side="right"))
+    return int(np.searchsorted(ends, first, side="right"))
+
+
+def _segment_states(path: np.ndarray, resolution_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """interpolate_joint_path(path[k : k + 2], resolution_rad) for every segment k, concatenated
+    (each segment keeps both ends, so inner waypoints appear twice), in one pass: the same
+    products and sums per state, so the same states bit for bit. Returns (states (M, 6), the
+    cumulative state count at the end of each segment)."""
+    if not resolution_rad > 0:
+        raise ValueError(f"max_step_rad must be positive, got {resolution_rad}")
+    start, end = path[:-1], path[1:]
+    steps = np.maximum(1, np.ceil(np.abs(end - start).max(axis=1) / resolution_rad).astype(int))
+    counts = steps + 1  # the segment's states and its end
+    ends = np.cumsum(counts)
+    seg = np.repeat(np.arange(len(steps)), counts)
+    i = np.arange(ends[-1]) - np.repeat(ends - counts, counts)  # 0 .. steps[k] within segment k
+    n = steps[seg]
+    frac = i / n
+    states = start[seg] + frac[:, None] * (end[seg] - start[seg])
+    last = ends - 1
+    states[last] = end  # each segment ends exactly at its end waypoint (vstack in interpolate_joint_path)
+    return states, ends
