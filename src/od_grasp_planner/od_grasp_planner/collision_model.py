@@ -252,6 +252,7 @@ class CollisionModel:
         # them, and paths revisit states (a segment's ends, its states at both check spacings,
         # the start of every trial), so a state seen before costs a dictionary look-up.
         self._known: dict[tuple, bool] = {}
+        self._near_known: dict[tuple, tuple[str, ...]] = {}  # objects_near's answers, the same way
         self._data = fcl.CollisionData()  # reused while no collision is found (then it is fresh)
         base = bodies[0]
         base.obj.setRotation(base.link_from_body[:3, :3].copy())
@@ -380,9 +381,17 @@ class CollisionModel:
     ) -> tuple[str, ...]:
         """Scene objects and unknown boxes (not the table or floor) within ``distance_m`` metres of
         the robot at ``q``, sorted."""
-        static = set(STATIC_NAMES)
-        report = self.check(q, opening_m, tuple(ignore) + STATIC_NAMES, padding_m=max(distance_m, 1e-9))
-        return tuple(sorted({b for _a, b in report.pairs if b in self._env and b not in static}))
+        ignore = tuple(ignore)
+        key = (np.asarray(q, dtype=float).tobytes(), float(opening_m), float(distance_m), ignore)
+        near = self._near_known.get(key)
+        if near is None:
+            static = set(STATIC_NAMES)
+            report = self.check(q, opening_m, ignore + STATIC_NAMES, padding_m=max(distance_m, 1e-9))
+            near = tuple(sorted({b for _a, b in report.pairs if b in self._env and b not in static}))
+            if len(self._near_known) >= KNOWN_STATES_MAX:
+                self._near_known.clear()
+            self._near_known[key] = near
+        return near
 
     def transit_validity_fn(
         self, q_start: np.ndarray, q_goal: np.ndarray, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = (),

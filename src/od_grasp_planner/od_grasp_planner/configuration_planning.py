@@ -190,6 +190,9 @@ def _always_valid(_q: np.ndarray) -> bool:
     return True
 
 
+_always_valid.first_invalid = lambda _states: -1  # a whole path at once (motion_planning.first_invalid_state)
+
+
 def _count(reasons: list[str]) -> list[tuple[str, int]]:
     seen: dict[str, int] = {}
     for r in reasons:

@@ -52,10 +52,13 @@ def outward_grasps(
     return grasps
 
 
-def _best_of(fn, repeats: int) -> float:
-    """Smallest wall-clock duration of ``repeats`` runs of fn() (robust to other load on shared cores)."""
+def _best_of(fn, repeats: int, setup=None) -> float:
+    """Smallest wall-clock duration of ``repeats`` runs of fn() (robust to other load on shared cores),
+    each after ``setup()`` (untimed) when given."""
     best = math.inf
     for _ in range(repeats):
+        if setup is not None:
+            setup()
         t0 = time.perf_counter()
         fn()
         best = min(best, time.perf_counter() - t0)
@@ -71,10 +74,17 @@ def benchmark_ik(count: int = 2000, seed: int = 0, repeats: int = 3) -> float:
 def benchmark_collision(
     model: CollisionModel, count: int = 5000, seed: int = 0, repeats: int = 3
 ) -> tuple[float, float]:
-    """(microseconds per is_valid call (best of repeats), valid fraction) on random joint configurations."""
+    """(microseconds per is_valid call (best of repeats), valid fraction) on random joint configurations.
+
+    The model remembers every state it has checked until its scene changes, so each run starts
+    from a fresh set_scene of the same scene: these are real checks, not look-ups."""
     qs = np.random.default_rng(seed).uniform(JOINT_LOWER, JOINT_UPPER, (count, 6))
     valid = sum(model.is_valid(q) for q in qs)
-    return _best_of(lambda: [model.is_valid(q) for q in qs], repeats) / count * 1e6, valid / count
+
+    def forget() -> None:
+        model.set_scene(model.scene)
+
+    return _best_of(lambda: [model.is_valid(q) for q in qs], repeats, forget) / count * 1e6, valid / count
 
 
 def benchmark_configuration(
