@@ -321,13 +321,16 @@ def plan_cartesian_line(
     length = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
     n = max(1, math.ceil(length / step_m - 1e-9))
     qa, qb = matrix_to_quaternion(a[:3, :3]), matrix_to_quaternion(b[:3, :3])
+    # Every pose of the line at once (quaternion_to_matrix on the stacked quaternions gives each
+    # row's matrix bit for bit, as one call per pose did).
+    fractions = [k / n for k in range(1, n + 1)]
+    poses = np.zeros((n, 4, 4))
+    poses[:, 3, 3] = 1.0
+    poses[:, :3, :3] = quaternion_to_matrix(np.stack([_slerp(qa, qb, s) for s in fractions]))
+    poses[:, :3, 3] = a[:3, 3] + np.array(fractions)[:, None] * (b[:3, 3] - a[:3, 3])
     path = [q_prev]
     reason = ""
-    for k in range(1, n + 1):  # the IK chain first, as far as it goes
-        s = k / n
-        pose = np.eye(4)
-        pose[:3, :3] = quaternion_to_matrix(_slerp(qa, qb, s))
-        pose[:3, 3] = a[:3, 3] + s * (b[:3, 3] - a[:3, 3])
+    for s, pose in zip(fractions, poses, strict=True):  # the IK chain first, as far as it goes
         sols = inverse_kinematics(pose, tool_offset_m, q_ref=q_prev)
         if len(sols) == 0:
             reason = f"no IK solution at {s * length:.3f} m along the line"
