@@ -30,7 +30,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 
@@ -322,13 +321,16 @@ def plan_cartesian_line(
     length = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
     n = max(1, math.ceil(length / step_m - 1e-9))
     qa, qb = matrix_to_quaternion(a[:3, :3]), matrix_to_quaternion(b[:3, :3])
+    # Every pose of the line at once (quaternion_to_matrix on the stacked quaternions gives each
+    # row's matrix bit for bit, as one call per pose did).
+    fractions = [k / n for k in range(1, n + 1)]
+    poses = np.zeros((n, 4, 4))
+    poses[:, 3, 3] = 1.0
+    poses[:, :3, :3] = quaternion_to_matrix(np.stack([_slerp(qa, qb, s) for s in fractions]))
+    poses[:, :3, 3] = a[:3, 3] + np.array(fractions)[:, None] * (b[:3, 3] - a[:3, 3])
     path = [q_prev]
     reason = ""
-    for k in range(1, n + 1):  # the IK chain first, as far as it goes
-        s = k / n
-        pose = np.eye(4)
-        pose[:3, :3] = quaternion_to_matrix(_slerp(qa, qb, s))
-        pose[:3, 3] = a[:3, 3] + s * (b[:3, 3] - a[:3, 3])
+    for s, pose in zip(fractions, poses, strict=True):  # the IK chain first, as far as it goes
         sols = inverse_kinematics(pose, tool_offset_m, q_ref=q_prev)
         if len(sols) == 0:
             reason = f"no IK solution at {s * length:.3f} m along the line"
@@ -352,8 +354,29 @@ def _first_blocked_segment(path: list[np.ndarray], is_valid_fn: ValidityFn, reso
     in collision, or -1; each segment interpolated on its own, as checking them one by one would."""
     if len(path) < 2:
         return -1
-    segments = [interpolate_joint_path(np.stack([p, q]), resolution_rad) for p, q in pairwise(path)]
-    first = first_invalid_state(np.concatenate(segments), is_valid_fn)
+    states, ends = _segment_states(np.asarray(path, dtype=float), resolution_rad)
+    first = first_invalid_state(states, is_valid_fn)
     if first < 0:
         return -1
-    return int(np.searchsorted(np.cumsum([len(seg) for seg in segments]), first, side="right"))
+    return int(np.searchsorted(ends, first, side="right"))
+
+
+def _segment_states(path: np.ndarray, resolution_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """interpolate_joint_path(path[k : k + 2], resolution_rad) for every segment k, concatenated
+    (each segment keeps both ends, so inner waypoints appear twice), in one pass: the same
+    products and sums per state, so the same states bit for bit. Returns (states (M, 6), the
+    cumulative state count at the end of each segment)."""
+    if not resolution_rad > 0:
+        raise ValueError(f"max_step_rad must be positive, got {resolution_rad}")
+    start, end = path[:-1], path[1:]
+    steps = np.maximum(1, np.ceil(np.abs(end - start).max(axis=1) / resolution_rad).astype(int))
+    counts = steps + 1  # the segment's states and its end
+    ends = np.cumsum(counts)
+    seg = np.repeat(np.arange(len(steps)), counts)
+    i = np.arange(ends[-1]) - np.repeat(ends - counts, counts)  # 0 .. steps[k] within segment k
+    n = steps[seg]
+    frac = i / n
+    states = start[seg] + frac[:, None] * (end[seg] - start[seg])
+    last = ends - 1
+    states[last] = end  # each segment ends exactly at its end waypoint (vstack in interpolate_joint_path)
+    return states, ends
