@@ -71,8 +71,8 @@ def _semaphore_value(path: Path) -> int | None:
     return int.from_bytes(head, "little") if len(head) == 4 else None
 
 
-def remove_stale_shm_files() -> list[str]:
-    """Delete Fast DDS shared-memory files of objects whose owner is gone; return their names.
+def stale_shm_files() -> list[Path]:
+    """Fast DDS shared-memory files of objects whose owner is gone (what a killed process leaves).
 
     A port or segment is owned by the participant that holds its listener lock (``..._el``) open;
     writers to it map the segment too, so "mapped by someone" does not mean alive. A port's named
@@ -89,19 +89,26 @@ def remove_stale_shm_files() -> list[str]:
     in_use = _open_shm_files()
     names = {Path(path).name for path in in_use}
     owned = {_shm_family(n) for n in names if n.endswith("_el")}
-    removed = []
+    stale = []
     for pattern in SHM_PATTERNS:
         for path in SHM_DIR.glob(pattern):
             if str(path) in in_use:
                 continue
             stuck = path.name.endswith("_mutex") and _semaphore_value(path) == 0
-            if _shm_family(path.name) in owned and not stuck:
-                continue
-            try:
-                path.unlink()
-                removed.append(path.name)
-            except OSError:
-                pass
+            if _shm_family(path.name) not in owned or stuck:
+                stale.append(path)
+    return stale
+
+
+def remove_stale_shm_files() -> list[str]:
+    """Delete the files ``stale_shm_files`` names; return their names."""
+    removed = []
+    for path in stale_shm_files():
+        try:
+            path.unlink()
+            removed.append(path.name)
+        except OSError:
+            pass
     return removed
 
 

@@ -63,11 +63,11 @@ class GoalOutcome:
 
 
 def stale_shm_files() -> list[str]:
-    """Fast DDS shared-memory files that no live process holds (what a crash leaves behind)."""
+    """Fast DDS shared-memory files whose owner is gone (what a crash leaves behind; the files of
+    live participants, of this machine's other graphs too, are not counted)."""
     from od_grasp_planner.ros import process_supervision as ps
 
-    in_use = ps._open_shm_files()
-    return sorted(p.name for pattern in ps.SHM_PATTERNS for p in ps.SHM_DIR.glob(pattern) if str(p) not in in_use)
+    return sorted(p.name for p in ps.stale_shm_files())
 
 
 class Soak:
