@@ -8,4 +8,5 @@ sim_node:
     publish_cloud: true        # /camera/depth/points after each reset and motion (only with subscribers)
     cloud_rate_hz: 0.0         # extra periodic clouds, Hz (0 = none)
     goal_status_grace_s: 0.5   # a reset waits this long for a running clear-table goal's final status, s
+    trim_heap_after_capture: true  # malloc_trim after each cloud: bounds the resident memory
     gui: false                 # pybullet GUI (needs a display)

@@ -24,6 +24,7 @@ from od_grasp_planner.ros import msg_conversions as mc
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.qos import LATCHED
+from od_grasp_sim.heap_trim import trim_heap
 from od_grasp_sim.ros.goal_activity import GoalActivity
 from od_grasp_sim.ros.motion_servers import MotionServers
 from od_grasp_sim.ros.reset_service import ResetService
@@ -40,6 +41,8 @@ PARAMS = (
     ParamSpec("cloud_rate_hz", 0.0, "extra periodic cloud rate, Hz (0 = only after resets and motions)", (0.0, 30.0)),
     ParamSpec("goal_status_grace_s", 0.5, "a reset waits this long for a running /od/clear_table goal's final "
               "status (it may arrive after the goal's result), s", (0.0, 10.0)),
+    ParamSpec("trim_heap_after_capture", True, "hand the freed heap back to the system after each cloud "
+              "(glibc malloc_trim; about 12 % more CPU per capture): bounds sim_node's resident memory"),
     ParamSpec("gui", False, "open the pybullet GUI (needs a display)", read_only=True),
 )
 
@@ -86,6 +89,8 @@ class SimNode(Node):
             stamp = self.get_clock().now().to_msg()
         frame = self._camera.measure(image)  # the noise model, outside the simulation lock
         self.cloud_pub.publish(mc.points_to_cloud(frame.points_world, stamp))
+        if self.params.trim_heap_after_capture:
+            trim_heap()
 
     def _publish_observations(self) -> None:
         with self.served.sim_lock:

@@ -1,0 +1,33 @@
+"""Hand the heap that a node freed back to the system, after a capture (glibc ``malloc_trim``).
+
+sim_node renders a depth image and builds a 0.8 MB cloud per capture on several threads; glibc
+keeps the freed pages of each thread's arena resident, so its RSS swung between 240 and 390 MiB
+from goal to goal and rose by 5-29 % per incarnation in the 200-goal soak (2026-12-16) with no
+Python object retained (tracemalloc) and no growth in one thread (200 resets: +5.7 MiB, flattening).
+Trimming after every capture bounds it for about 12 % more CPU per capture (0.5 ms for the trim,
+the rest faulting the pages in again; alternating runs, 199 -> 222 ms median). Measured with a
+cloud subscriber at 5 clouds/s over 40 resets (load 5-6): RSS 186-288 MiB untrimmed, 136-207 MiB
+trimmed after every capture, 144-331 MiB trimmed on a 5 s timer instead (the peaks come from the
+captures themselves). Fixing glibc's mmap threshold instead doubled the render's CPU time.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+
+
+@functools.cache
+def _malloc_trim():
+    name = ctypes.util.find_library("c")
+    try:
+        return ctypes.CDLL(name).malloc_trim if name else None
+    except (OSError, AttributeError):
+        return None
+
+
+def trim_heap() -> bool:
+    """Release free heap pages of every arena (True when glibc did; False where there is no glibc)."""
+    trim = _malloc_trim()
+    return bool(trim(0)) if trim is not None else False
