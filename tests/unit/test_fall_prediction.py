@@ -243,3 +243,42 @@ def test_the_benchmark_names_a_risk_aware_abort_in_its_taxonomy(context, predict
     assert plan.code == ErrorCode.FALL_PREDICTED
     left = recorder.diagnose(recorder.context, "od", scene.names)
     assert [d["code"] for d in left] == [LeftReason.FALL_PREDICTED.value] * 2
+
+
+# leshi (the tall can) stands on its rim tilted 25 degrees, past its 17.8 degree tipping angle,
+# with nothing to lean on: it falls whatever the robot does. weiquan stands apart.
+TIPPING = """weiquan 0.58 -0.1 0.0875 0 0 0 1
+leshi 0.7 0.08 0.1273 -0.21644 0 0 0.9763
+"""
+_STILL = [PickStage(StageKind.PREGRASP, np.vstack([HOME_JOINTS, HOME_JOINTS]))]
+
+
+def test_an_object_that_falls_anyway_does_not_reject_the_pick(context):
+    """Only the falls the pick causes count: the can that topples with nobody touching the table
+    is reported as falling anyway, and the pick of its neighbour is not predicted to drop it."""
+    scene = parse_scene_text(TIPPING, context.catalogue)
+    predictor = BulletFallPredictor(context.catalogue)
+    blind = BulletFallPredictor(context.catalogue, dataclasses.replace(predictor.params, idle_horizon_s=0.0))
+    try:
+        prediction = predictor.predict(scene, "weiquan", _STILL)
+        without_idle = blind.predict(scene, "weiquan", _STILL)
+    finally:
+        predictor.close()
+        blind.close()
+    assert not prediction.falls and prediction.fallen == () and prediction.falls_anyway == ("leshi",)
+    assert "anyway" in prediction.message
+    # Without the table left alone to compare with, the same fall is blamed on the pick.
+    assert without_idle.falls and without_idle.fallen == ("leshi",) and without_idle.falls_anyway == ()
+
+
+def test_a_prediction_does_not_depend_on_the_predictions_before_it(context, predictor):
+    """Each prediction runs in a world of its own, so the verdicts (and the figures of a benchmark
+    whose workers each make a different sequence of predictions) are a function of the request."""
+    tipping = parse_scene_text(TIPPING, context.catalogue)
+    tower = parse_scene_text(TOWER, context.catalogue)
+    first = predictor.predict(tipping, "weiquan", _STILL)
+    for name in ("mofang", "wangwang"):
+        predictor.predict(tower, name, _STILL)
+    again = predictor.predict(tipping, "weiquan", _STILL)
+    assert (again.outcome, again.fallen, again.falls_anyway, again.disturbed_by, again.sim_time_s) == (
+        first.outcome, first.fallen, first.falls_anyway, first.disturbed_by, first.sim_time_s)

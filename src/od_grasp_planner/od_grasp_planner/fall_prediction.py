@@ -43,8 +43,8 @@ class StageKind(enum.IntEnum):
 class FallOutcome(enum.IntEnum):
     """Outcome code of one prediction (code decides, the message explains)."""
 
-    SAFE = 0  # nothing but the target is predicted to fall
-    FALL_PREDICTED = 1  # one or more other objects fall by the authors' rule
+    SAFE = 0  # nothing but the target is predicted to fall (objects that fall anyway aside)
+    FALL_PREDICTED = 1  # one or more other objects fall by the authors' rule because of the pick
     TARGET_NOT_HELD = 2  # the model's fingers closed without holding the target (nothing else fell)
     INVALID_REQUEST = 3  # unknown target, empty or malformed motions: nothing was predicted
 
@@ -68,13 +68,16 @@ class FallPrediction:
 
     Attributes:
         outcome: FallOutcome code.
-        fallen: names predicted to fall (the target excluded), in scene order.
+        fallen: names predicted to fall because of the pick (the target excluded), in scene order.
         disturbed_by: for every other object that moved more than the predictor's disturbance
             threshold, the stage during which it first did (the cause of a fall: a pre-grasp
             transit brushing a neighbour, the lift taking a support away, ...).
         message: for people.
         time_s: wall-clock seconds the prediction took.
         sim_time_s: simulated seconds stepped (teleported stretches not counted).
+        falls_anyway: names that fall during the pick but also fall when the table is left alone
+            (a pile still moving: no choice of pick keeps them standing), in scene order; they do
+            not make the outcome FALL_PREDICTED.
     """
 
     outcome: FallOutcome
@@ -83,6 +86,7 @@ class FallPrediction:
     message: str = ""
     time_s: float = 0.0
     sim_time_s: float = 0.0
+    falls_anyway: tuple[str, ...] = ()
 
     @property
     def falls(self) -> bool:

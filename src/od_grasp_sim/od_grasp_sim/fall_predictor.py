@@ -20,6 +20,16 @@ Lean, for speed (<= 50 ms per prediction; see the README's "Fall prediction"):
 The authors' fallen rule (table_changes.fallen_objects) compares the settled baseline with the end.
 An object that moved more than ``disturbance_m`` is attributed to the stage during which it
 first did (``FallPrediction.disturbed_by``).
+
+A fall is the pick's doing only if the table would not have produced it alone: when the pick
+makes something fall, the same scene is loaded again, settled the same way and left alone (the
+arm held where the pick starts) for ``idle_horizon_s``; what falls there too is reported as
+``falls_anyway`` and does not reject the pick. Random drops hold piles that the generator's settle
+(rest for 0.05 s) accepted while they were still tipping or creeping: on the first 20 scenes per N
+of ``make bench``, 20 of 80 tables drop an object within 10 s with nobody touching them, in the
+robot's world too, and every pick of such a table was rejected for it (README, "Fall
+prediction"). The idle run is made once per scene and start joints (cached), and only when a
+pick is predicted to make something fall.
 """
 
 from __future__ import annotations
@@ -63,6 +73,9 @@ class FallPredictorParams:
         rest_linear_m_s, rest_angular_rad_s: "at rest" below these speeds.
         goal_wait_s: after a simulated stage, time allowed to reach its last point.
         disturbance_m: an object that moved farther than this was disturbed.
+        idle_horizon_s: the table left alone this long after the baseline settle: what falls
+            there falls whatever the pick (``falls_anyway``); the robot world's picks take
+            several seconds, the predictor's stepped time is about 1.2 s per pick (median).
         backend: gripper and grasp-fix settings: the robot world's, except that the fingers count
             as stalled below 0.01 m/s for 0.05 s (with 10 solver iterations squeezing fingers
             jitter at about 0.005 m/s and never met the 0.002 m/s of the robot's world: every
@@ -78,6 +91,7 @@ class FallPredictorParams:
     rest_angular_rad_s: float = 0.1
     goal_wait_s: float = 0.25
     disturbance_m: float = 0.005
+    idle_horizon_s: float = 3.0
     backend: BackendConfig = field(default_factory=lambda: BackendConfig(
         stall_velocity_m_s=0.01, stall_time_s=0.05, gripper_timeout_s=1.0))
 
@@ -92,14 +106,30 @@ class BulletFallPredictor:
 
     def __init__(self, catalogue: Catalogue, params: FallPredictorParams | None = None):
         self.params = params or FallPredictorParams()
-        self.world = BulletWorld(catalogue, time_step=self.params.time_step_s,
-                                 solver_iterations=self.params.solver_iterations)
+        self.catalogue = catalogue
+        self.world = self._new_world()
         self.backend = BulletBackend(self.world, config=self.params.backend)
         self._held: tuple[int, np.ndarray] | None = None  # (body id, tip_from_object)
+        self._idle: dict[bytes, frozenset[str]] = {}  # scene + start joints -> falls when left alone
 
     def close(self) -> None:
         """Disconnect the private client."""
         self.world.close()
+
+    def _new_world(self) -> BulletWorld:
+        return BulletWorld(self.catalogue, time_step=self.params.time_step_s,
+                           solver_iterations=self.params.solver_iterations)
+
+    def _fresh(self) -> None:
+        """A new private world (its own client) for the next run: a prediction is then a function
+        of its request alone. Reusing one world made verdicts depend on the predictions made in it
+        before (on a table on the edge of toppling, random-6-5 was safe in a fresh process and
+        rejected after 65 other tables), so od-bench's figures depended on which worker got which
+        scene. About 8 ms on a quiet machine."""
+        self.world.close()
+        self.world = self._new_world()
+        self.backend = BulletBackend(self.world, config=self.params.backend)
+        self._held = None
 
     # --- the protocol ------------------------------------------------------------------------
     def predict(self, scene: Scene, target_name: str, motions: Sequence[PickStage]) -> FallPrediction:
@@ -108,9 +138,8 @@ class BulletFallPredictor:
         problem = check_motions(scene, target_name, motions)
         if problem:
             return FallPrediction(FallOutcome.INVALID_REQUEST, message=problem, time_s=time.perf_counter() - t0)
-        sim_start = self.world.sim_time_s
         try:
-            before = self._load(scene, motions)
+            before = self._load(scene, motions)  # a fresh world: its clock starts at 0
         except ValueError as exc:
             return FallPrediction(FallOutcome.INVALID_REQUEST, message=str(exc), time_s=time.perf_counter() - t0)
         disturbed: dict[str, StageKind] = {}
@@ -128,21 +157,40 @@ class BulletFallPredictor:
         after = self.world.object_poses()
         fallen = tuple(fallen_objects(before, after, exclude=target_name))
         self._drop_held()
-        sim_s = self.world.sim_time_s - sim_start
+        sim_s = self.world.sim_time_s
+        idle = self._idle_fallen(scene, motions) if fallen else frozenset()
+        anyway = tuple(n for n in fallen if n in idle)
+        fallen = tuple(n for n in fallen if n not in idle)
         if fallen:
             outcome, message = FallOutcome.FALL_PREDICTED, f"picking {target_name} makes {', '.join(fallen)} fall"
         elif not held:
             outcome, message = FallOutcome.TARGET_NOT_HELD, f"the fingers do not hold {target_name}"
         else:
             outcome, message = FallOutcome.SAFE, f"picking {target_name} leaves the others standing"
+        if anyway:
+            message += f" ({', '.join(anyway)} fall(s) anyway when the table is left alone)"
         return FallPrediction(outcome, fallen, {n: k for n, k in disturbed.items() if n in fallen or not fallen},
-                              message, time.perf_counter() - t0, sim_s)
+                              message, time.perf_counter() - t0, sim_s, anyway)
+
+    def _idle_fallen(self, scene: Scene, motions: Sequence[PickStage]) -> frozenset[str]:
+        """Objects of ``scene`` that fall when it is loaded and settled as for a prediction and then
+        left alone for ``idle_horizon_s`` (cached per scene and start joints)."""
+        first = next((s.path[0] for s in motions if s.path is not None and len(s.path)), np.zeros(0))
+        key = np.concatenate([np.asarray([o.pose for o in scene.objects], dtype=float).ravel(),
+                              np.asarray(first, dtype=float)]).tobytes() + "|".join(scene.names).encode()
+        if key not in self._idle:
+            before = self._load(scene, motions)
+            self.world.step(int(round(self.params.idle_horizon_s / self.world.time_step)))
+            if len(self._idle) >= 16:
+                self._idle.clear()
+            self._idle[key] = frozenset(fallen_objects(before, self.world.object_poses()))
+        return self._idle[key]
 
     # --- set-up ------------------------------------------------------------------------------
     def _load(self, scene: Scene, motions: Sequence[PickStage]) -> Scene:
         """Place the scene, the arm at the first path's start, the fingers at the pre-grasp opening;
         settle; return the settled poses (the baseline of the fallen rule)."""
-        self._drop_held()
+        self._fresh()
         self.world.load_scene(scene)
         first = next((s for s in motions if s.path is not None and len(s.path)), None)
         if first is not None:
