@@ -49,7 +49,7 @@ from od_grasp_planner.trajectory import Trajectory
 from od_grasp_sim.benchmark import SceneSpec, make_observer, prepare_world
 from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
-from od_grasp_sim.fall_predictor import BulletFallPredictor
+from od_grasp_sim.fall_predictor import BulletFallPredictor, FallPredictorParams
 
 DISTURBANCE_M = 0.005  # a victim "moved" once it is this far from where the cycle found it
 
@@ -157,8 +157,9 @@ def execute_in_copy(state: WorldState, context: PlannerContext, scene: Scene, pl
 class AuditScreen:
     """A FallScreen whose rejections are each executed in a copy of the robot's world."""
 
-    def __init__(self, screen: FallScreen, world: BulletWorld, context: PlannerContext, loop: ClearTableParams):
-        self.screen, self.world, self.loop = screen, world, loop
+    def __init__(self, screen: FallScreen, world: BulletWorld, context: PlannerContext, loop: ClearTableParams,
+                 others: dict[str, FallScreen] | None = None):
+        self.screen, self.world, self.loop, self.others = screen, world, loop, others or {}
         # The copy plans its lift, carry and home on a collision model of its own: the screened
         # planning call's model must keep its scene.
         self.context = dataclasses.replace(context, pick_screen=None, collision_model=CollisionModel(
@@ -175,8 +176,10 @@ class AuditScreen:
             plan = TablePlan("od", True, "audit", scene.names,
                              pick=PickPlan(candidate, path_to_pregrasp[-1], approach_path[-1], motions))
             executed = execute_in_copy(capture(self.world), self.context, scene, plan, self.loop)
+            others = {label: list(other(scene, candidate, path_to_pregrasp, approach_path, self.context.collision_model,
+                                        configuration, motion).fallen) for label, other in self.others.items()}
             self.rejections.append({"target": candidate.object_name, "grasp": candidate.grasp_id,
-                                    "predicted": list(prediction.fallen),
+                                    "predicted": list(prediction.fallen), "other_settings": others,
                                     "predicted_stage": {n: k.name.lower() for n, k in prediction.disturbed_by.items()},
                                     **executed, "verdict": _verdict(executed)})
         return prediction
@@ -189,12 +192,14 @@ def _verdict(executed: dict) -> str:
     return "falls_anyway" if executed["fallen"] else "false"
 
 
-def audit_scene(spec: SceneSpec, context: PlannerContext, screen: FallScreen, seed: int, observe: str) -> dict:
-    """Clear one table with the screen on, auditing every rejection and every fall."""
+def audit_scene(spec: SceneSpec, context: PlannerContext, screen: FallScreen, seed: int, observe: str,
+                others: dict[str, FallScreen] | None = None) -> dict:
+    """Clear one table with the screen on, auditing every rejection and every fall (``others``:
+    more predictor settings asked about each rejected pick, by label)."""
     loop = ClearTableParams()
     world, _scene = prepare_world(spec, context.catalogue, seed)
     try:
-        audit = AuditScreen(screen, world, context, loop)
+        audit = AuditScreen(screen, world, context, loop, others)
         tracker = StageTracker(world)
         cycle_fallen: list[tuple[int, list[str], Scene, str]] = []
         judged = {"scene": world.object_poses()}
@@ -253,9 +258,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--observe", choices=("ground_truth", "perception"), default="ground_truth")
     ap.add_argument("--json", type=Path, help="write every scene's record and the summary here")
+    ap.add_argument("--also", nargs="+", default=[], metavar="DT:ITERATIONS",
+                    help="predict each rejected pick again with these step / solver settings, e.g. 0.0041667:100")
     args = ap.parse_args(argv)
     context = PlannerContext.create()
     screen = FallScreen(BulletFallPredictor(context.catalogue))
+    others = {}
+    for spec_text in args.also:
+        dt, iterations = spec_text.split(":")
+        params = dataclasses.replace(FallPredictorParams(), time_step_s=float(dt), solver_iterations=int(iterations))
+        others[f"dt {float(dt):g} s, {int(iterations)} it"] = FallScreen(BulletFallPredictor(context.catalogue, params))
     if args.scene_dir is not None:
         files = sorted(args.scene_dir.glob("*.txt"), key=lambda f: int(f.stem) if f.stem.isdigit() else 0)
         specs = [SceneSpec(0, i + 1, f.resolve()) for i, f in enumerate(files[: args.scenes])]
@@ -263,10 +275,10 @@ def main(argv: list[str] | None = None) -> int:
         specs = [SceneSpec(n, i) for n in args.objects for i in (args.indices or range(1, args.scenes + 1))]
     scenes = []
     for spec in specs:
-        record = audit_scene(spec, context, screen, args.seed, args.observe)
+        record = audit_scene(spec, context, screen, args.seed, args.observe, others)
         scenes.append(record)
         print(f"{spec.key}: picked {record['picked']}, fallen {record['fallen']}, rejections "
-              f"{[(r['target'], r['verdict']) for r in record['rejections']]}, unpredicted falls "
+              f"{[(r['target'], r['verdict'], r['other_settings']) for r in record['rejections']]}, unpredicted falls "
               f"{[(n['victim'], n['first_motion'], n['falls_anyway']) for n in record['fell_unpredicted']]}",
               file=sys.stderr, flush=True)
     result = {"scenes": scenes, "summary": summary(scenes)}
