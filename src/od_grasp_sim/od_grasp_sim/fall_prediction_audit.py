@@ -208,9 +208,11 @@ def audit_scene(spec: SceneSpec, context: PlannerContext, screen: FallScreen, se
             now = world.object_poses()
             cycle = max(tracker.marks) if tracker.marks else 0
             target = tracker.targets.get(cycle, "")
-            new = fallen_objects(judged["scene"], now, exclude=target)
+            counted = {v for _c, victims, _s, _t in cycle_fallen for v in victims}  # the loop counts a fall once
+            new = [v for v in fallen_objects(judged["scene"], now, exclude=target) if v not in counted]
             released = any(stage == "release" for stage, _ in tracker.marks.get(cycle, []))
-            if target and not released and target in judged["scene"].names and target not in now.names:
+            if (target and not released and target not in counted and target in judged["scene"].names
+                    and target not in now.names):
                 new.append(target)  # not delivered, yet gone from the table: it fell off
             if new and cycle:
                 cycle_fallen.append((cycle, new, now, target))
