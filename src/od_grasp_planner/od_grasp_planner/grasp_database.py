@@ -26,6 +26,13 @@ axis / box z), ``side`` when |a.z| <= sin 10 deg, ``tilted`` otherwise.
 
 Results are cached as npz files named ``<object>-<key>.npz``, the key hashing the object's
 geometry, the parameters, the gripper model and GENERATOR_VERSION.
+
+Objects outside the catalogue ([ours], issue 18): ``for_object`` of a primitive name
+(object_catalogue: a box or cylinder sized in whole millimetres, e.g. fitted by perception)
+generates that model's grasps with the same steps and parameters on first use, keeps them in
+memory by shape and size (the tag and mass do not change grasps) and caches them on disk as
+``primitive-<shape>-<size>mm-<key>.npz``. Generation is deterministic (no random draws), so the
+same size gives the same grasps in every process.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ import yaml
 
 from od_grasp_planner import robot_description as rd
 from od_grasp_planner.grasp_stability import grasp_quality, gripper_overlaps_object
-from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
+from od_grasp_planner.object_catalogue import Catalogue, ObjectModel, primitive_model
 from od_grasp_planner.resources import package_data_path
 
 LOG = logging.getLogger(__name__)
@@ -343,9 +350,12 @@ def _write_cached(path: Path, grasps: GraspSet) -> None:
 class GraspDatabase:
     """Grasp sets by object name."""
 
-    def __init__(self, sets: Mapping[str, GraspSet], params: GraspDatabaseParams | None = None):
+    def __init__(self, sets: Mapping[str, GraspSet], params: GraspDatabaseParams | None = None,
+                 cache_dir: str | Path | None = None):
         self._sets = dict(sets)
         self.params = params or GraspDatabaseParams()
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else None  # for primitives (None: default)
+        self._primitive_sets: dict[tuple, GraspSet] = {}
 
     @classmethod
     def load(cls, catalogue: Catalogue, params: GraspDatabaseParams | None = None,
@@ -367,7 +377,7 @@ class GraspDatabase:
                 grasps = generate_grasps(model, params)
                 _write_cached(path, grasps)
             sets[model.name] = grasps
-        return cls(sets, params)
+        return cls(sets, params, cache)
 
     @property
     def names(self) -> list[str]:
@@ -384,5 +394,26 @@ class GraspDatabase:
         try:
             return self._sets[name]
         except KeyError:
+            if (model := primitive_model(name)) is not None:
+                return self.for_primitive(model)
             known = ", ".join(self._sets)
-            raise UnknownObjectError(f"no grasps for object {name!r}; the database has: {known}") from None
+            raise UnknownObjectError(f"no grasps for object {name!r}; the database has: {known}, "
+                                     f"or a primitive name") from None
+
+    def for_primitive(self, model: ObjectModel) -> GraspSet:
+        """The grasps of an object outside the catalogue (module docstring): generated once per
+        shape and size in this process, read from or written to the disk cache."""
+        key = (model.shape, tuple(round(h * 2e3) for h in model.half_extents))  # whole mm edges
+        grasps = self._primitive_sets.get(key)
+        if grasps is None:
+            size = "x".join(str(v) for v in (key[1] if model.shape == "box" else key[1][1:]))
+            cache = self.cache_dir if self.cache_dir is not None else default_cache_dir()
+            path = cache / f"primitive-{model.shape}-{size}mm-{cache_key(model, self.params)}.npz"
+            grasps = _read_cached(path, model.name) if path.exists() else None
+            if grasps is None:
+                grasps = generate_grasps(model, self.params)
+                _write_cached(path, grasps)
+            if len(self._primitive_sets) > 1000:
+                self._primitive_sets.clear()
+            self._primitive_sets[key] = grasps
+        return grasps if grasps.object_name == model.name else dataclasses.replace(grasps, object_name=model.name)

@@ -2,11 +2,22 @@
 
 Every package reads objects from here. Object frame: the primitive's centre; a cylinder's axis
 is the object's z axis; a box's edges lie along x, y, z. Units: metres, kilograms.
+
+Objects outside the catalogue ([ours], issue 18): a *primitive name* describes a box or cylinder
+by itself, ``unknown-<tag>-box-<x>x<y>x<z>mm[-<mass>g]`` (full edge lengths along the object's
+x, y, z, whole millimetres) or ``unknown-<tag>-cylinder-<diameter>x<height>mm[-<mass>g]``, tag
+``[a-z0-9]+`` (unique per scene), mass in whole grams (default DEFAULT_PRIMITIVE_MASS_KG: what
+perception cannot weigh). ``Catalogue.get`` / ``in`` resolve such names to an ObjectModel built
+from the name (id 0, friction DEFAULT_PRIMITIVE_FRICTION), so every consumer that looks objects
+up by name (scene files, messages, planner, collision model, simulator) handles them unchanged,
+and equal names are equal models. Catalogue names may not start with ``unknown-``. Iterating a
+Catalogue (``names``, ``iter``) gives the catalogue's own objects only.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +26,13 @@ import numpy as np
 from od_grasp_planner.resources import read_config_yaml
 
 SHAPES = ("cylinder", "box")
+PRIMITIVE_PREFIX = "unknown-"
+DEFAULT_PRIMITIVE_MASS_KG = 0.1  # the catalogue objects' mass
+DEFAULT_PRIMITIVE_FRICTION = 1.0  # the catalogue objects' friction
+MAX_PRIMITIVE_EDGE_MM = 2000  # larger is a wrong value, not an object on the table
+_PRIMITIVE_NAME = re.compile(
+    r"unknown-(?P<tag>[a-z0-9]+)-(?:box-(?P<box>[0-9]+x[0-9]+x[0-9]+)|cylinder-(?P<cyl>[0-9]+x[0-9]+))mm"
+    r"(?:-(?P<grams>[0-9]+)g)?")
 
 
 class CatalogueError(ValueError):
@@ -65,6 +83,50 @@ class ObjectModel:
         return h[2] > 1.5 * h[1]
 
 
+def is_primitive_name(name: object) -> bool:
+    """True for a name with the reserved prefix ``unknown-`` (whether or not it parses)."""
+    return isinstance(name, str) and name.startswith(PRIMITIVE_PREFIX)
+
+
+def primitive_name(tag: str, shape: str, size_mm: tuple[int, ...], mass_g: int | None = None) -> str:
+    """The primitive name (module docstring) of a box (size_mm = x, y, z edges) or a cylinder
+    (size_mm = diameter, height), whole millimetres, optional whole grams; ValueError otherwise."""
+    dims = [int(v) for v in size_mm]
+    if shape not in SHAPES or len(dims) != (3 if shape == "box" else 2) or min(dims) <= 0:
+        raise ValueError(f"a primitive needs shape box (3 edges) or cylinder (diameter, height) in whole mm > 0, "
+                         f"got {shape!r} {size_mm!r}")
+    name = f"{PRIMITIVE_PREFIX}{tag}-{shape}-{'x'.join(str(d) for d in dims)}mm"
+    if mass_g is not None:
+        name += f"-{int(mass_g)}g"
+    if not _PRIMITIVE_NAME.fullmatch(name) or (mass_g is not None and int(mass_g) <= 0):
+        raise ValueError(f"not a valid primitive name: {name!r} (tag must be [a-z0-9]+, mass > 0 g)")
+    return name
+
+
+def primitive_model(name: str) -> ObjectModel | None:
+    """The ObjectModel a primitive name describes (module docstring), None for any other name.
+    Sizes and mass are exactly those of the name (mm -> m, g -> kg); id 0."""
+    match = _PRIMITIVE_NAME.fullmatch(name) if isinstance(name, str) else None
+    if match is None:
+        return None
+    if any(int(v) > MAX_PRIMITIVE_EDGE_MM for v in (match["box"] or match["cyl"]).split("x")):
+        return None
+    grams = match["grams"]
+    mass = int(grams) / 1000.0 if grams is not None else DEFAULT_PRIMITIVE_MASS_KG
+    if match["box"] is not None:
+        size = [int(v) / 1000.0 for v in match["box"].split("x")]
+        if min(size) <= 0 or mass <= 0:
+            return None
+        half = (size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)
+        return ObjectModel(name, 0, "box", half, 0.0, size[2], mass, DEFAULT_PRIMITIVE_FRICTION)
+    diameter, height = (int(v) / 1000.0 for v in match["cyl"].split("x"))
+    if min(diameter, height) <= 0 or mass <= 0:
+        return None
+    radius = diameter / 2.0
+    return ObjectModel(name, 0, "cylinder", (radius, radius, height / 2.0), radius, height, mass,
+                       DEFAULT_PRIMITIVE_FRICTION)
+
+
 def _positive(entry: dict, key: str, where: str, problems: list[str]) -> float:
     value = entry.get(key)
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
@@ -82,6 +144,9 @@ def _parse_entry(entry: object, index: int, problems: list[str]) -> ObjectModel 
     if not isinstance(name, str) or not name or any(c.isspace() for c in name):
         problems.append(f"{where}: 'name' must be a non-empty string without spaces, got {name!r}")
         name = f"<{index}>"
+    elif is_primitive_name(name):
+        problems.append(f"{where}: name {name!r} starts with {PRIMITIVE_PREFIX!r}, reserved for objects outside "
+                        f"the catalogue")
     where = f"objects[{index}] ({name})"
     oid = entry.get("id")
     if not isinstance(oid, int) or isinstance(oid, bool) or oid <= 0:
@@ -108,10 +173,11 @@ def _parse_entry(entry: object, index: int, problems: list[str]) -> ObjectModel 
 
 
 class Catalogue:
-    """The known objects by name."""
+    """The known objects by name; primitive names (module docstring) resolve to their own models."""
 
     def __init__(self, models: list[ObjectModel]):
         self._by_name = {m.name: m for m in models}
+        self._primitives: dict[str, ObjectModel] = {}
 
     def __len__(self) -> int:
         return len(self._by_name)
@@ -120,7 +186,17 @@ class Catalogue:
         return iter(self._by_name.values())
 
     def __contains__(self, name: object) -> bool:
-        return name in self._by_name
+        return name in self._by_name or self._primitive(name) is not None
+
+    def _primitive(self, name: object) -> ObjectModel | None:
+        if not isinstance(name, str) or not name.startswith(PRIMITIVE_PREFIX):
+            return None
+        model = self._primitives.get(name)
+        if model is None and (model := primitive_model(name)) is not None:
+            if len(self._primitives) > 10_000:  # a long-lived node seeing many fitted sizes
+                self._primitives.clear()
+            self._primitives[name] = model
+        return model
 
     @property
     def names(self) -> list[str]:
@@ -131,7 +207,10 @@ class Catalogue:
         try:
             return self._by_name[name]
         except KeyError:
-            raise KeyError(f"unknown object {name!r}; known objects: {', '.join(self._by_name)}") from None
+            if (model := self._primitive(name)) is not None:
+                return model
+            raise KeyError(f"unknown object {name!r}; known objects: {', '.join(self._by_name)}, or a primitive "
+                           f"name such as unknown-1-box-50x80x40mm") from None
 
 
 def parse_catalogue(data: object, source: str = "<catalogue>") -> Catalogue:

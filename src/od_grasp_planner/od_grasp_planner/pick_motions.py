@@ -96,7 +96,7 @@ def plan_motion(
     Raises:
         InvalidInput: a malformed request (see check_request).
     """
-    check_request(request, model.catalogue.names)
+    check_request(request, model.catalogue)  # a Catalogue: primitive names are known too
     q = np.asarray(request.start_q, dtype=float)
     model.set_scene(request.scene)
     if request.kind in (MotionKind.RAISE, MotionKind.CARRY) and request.held_object:

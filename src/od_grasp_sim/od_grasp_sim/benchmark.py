@@ -28,6 +28,7 @@ from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.fall_predictor import BulletFallPredictor
 from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, drop_params_for, generate_scene
+from od_grasp_sim.unknown_objects import UnknownTally
 
 OBSERVE_MODES = ("ground_truth", "perception")
 _SCREENS: dict[int, FallScreen] = {}  # one private prediction world per catalogue, per process
@@ -42,13 +43,15 @@ class SceneSpec:
     index: int
     path: Path | None = None
     generator: str = DEFAULT_GENERATOR
+    unknown_objects: int = 0  # test primitives outside the catalogue added to a random drop
 
     @property
     def key(self) -> str:
         if self.path:
             return str(self.path)
         kind = "random" if self.generator == DEFAULT_GENERATOR else f"random-{self.generator}"
-        return f"{kind}-{self.objects}-{self.index}"
+        extra = f"-u{self.unknown_objects}" if self.unknown_objects else ""
+        return f"{kind}-{self.objects}{extra}-{self.index}"
 
 
 def scene_rng(seed: int, n_objects: int, index: int) -> np.random.Generator:
@@ -66,7 +69,7 @@ def prepare_world(spec: SceneSpec, catalogue: Catalogue, seed: int) -> tuple[Bul
         scene = world.object_poses()
     else:
         scene = generate_scene(world, spec.objects, scene_rng(seed, spec.objects, spec.index),
-                               drop_params_for(spec.generator))
+                               drop_params_for(spec.generator), unknown_objects=spec.unknown_objects)
     return world, scene
 
 
@@ -158,9 +161,10 @@ def run_scene(
     world, scene = prepare_world(spec, context.catalogue, seed)
     try:
         backend = BulletBackend(world)
+        observer = UnknownTally(make_observer(world, observe_mode, seed), scene)
         # Fallen objects are judged on ground truth in either mode (a physical outcome).
-        result = clear_table(make_observer(world, observe_mode, seed), backend, recorder, method, params,
-                             judge=world.object_poses)
+        result = clear_table(observer, backend, recorder, method, params, judge=world.object_poses)
+        unknown = observer.record(world.object_poses(), result.fallen)
     finally:
         world.close()
     t_left = time.perf_counter()
@@ -199,6 +203,7 @@ def run_scene(
         "left_state": recorder.left_record() if result.aborted else {},
         "left": left,
         "taxonomy_s": time.perf_counter() - t_left,
+        "unknown": unknown,
     }
 
 

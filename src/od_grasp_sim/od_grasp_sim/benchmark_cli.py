@@ -33,6 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scene-dir", type=Path, help="run published scene files (1.txt, 2.txt, ...) from this folder")
     p.add_argument("--generator", choices=list(GENERATORS), default=DEFAULT_GENERATOR,
                    help=f"random drop procedure (default {DEFAULT_GENERATOR}; scene_generation.py)")
+    p.add_argument("--unknown-objects", type=int, default=0, metavar="K",
+                   help="add K test primitives outside the catalogue to each random drop (0..6, default 0)")
     p.add_argument("--methods", nargs="+", default=["od", "gr"], choices=["od", "gr"])
     p.add_argument("--seed", type=int, default=0, help="seed of the random scenes and the planners")
     p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
@@ -61,7 +63,10 @@ def _specs(args: argparse.Namespace) -> list[SceneSpec]:
     for n in args.objects:
         if not 1 <= n <= 6:
             raise ValueError(f"--objects must be within 1..6, got {n}")
-    return [SceneSpec(n, i + 1, generator=args.generator) for n in args.objects for i in range(args.scenes)]
+    if not 0 <= args.unknown_objects <= 6:
+        raise ValueError(f"--unknown-objects must be within 0..6, got {args.unknown_objects}")
+    return [SceneSpec(n, i + 1, generator=args.generator, unknown_objects=args.unknown_objects)
+            for n in args.objects for i in range(args.scenes)]
 
 
 def _worker(job: tuple[SceneSpec, str, int, str, float, bool]) -> dict:

@@ -25,6 +25,14 @@ Two generators (``GENERATORS``, ``od-scenes generate --generator``, ``od-bench -
 - ``catalogue-friction`` (before 2026-12-16): the catalogue friction throughout, accepted within
   x 0.5..0.8, |y| <= 0.15: fewer stacks (3 / 5 %), more lying cylinders (12 / 18 %).
 
+[ours] Objects outside the catalogue (issue 18): ``unknown_objects`` = K > 0 adds K of the test
+primitives UNKNOWN_TEST_OBJECTS (boxes and cylinders of sizes and masses the catalogue does not
+have, each closable by the 0-140 mm gripper) to the N catalogue objects: K drawn without
+replacement after the N, then the N + K dropped in an rng-shuffled order, each as above. Their
+names are primitive names (object_catalogue: ``unknown-t1-box-45x45x100mm-80g``), so a scene file
+carries their shape, size and mass in the name field and stays in the published 8-field format.
+K = 0 draws nothing more: every scene is the one drawn before.
+
 [ours] Objects leaning on the fence can topple off the table once it is removed: a scene with an
 object outside the accepted region (``DropParams.keep_region``) or lost is rejected and the drop
 repeated with the same rng, at most ``max_attempts`` times.
@@ -66,6 +74,16 @@ class DropParams:
             raise ValueError(f"drop_friction must be positive or None, got {self.drop_friction!r}")
 
 
+# Test objects outside the catalogue (primitive names: edges or diameter x height in mm, mass in g).
+UNKNOWN_TEST_OBJECTS = (
+    "unknown-t1-box-45x45x100mm-80g",  # a tall narrow box
+    "unknown-t2-box-90x50x35mm-120g",  # a flat box
+    "unknown-t3-box-75x75x75mm-200g",  # a cube larger than mofang
+    "unknown-t4-cylinder-50x60mm-60g",  # a short can
+    "unknown-t5-cylinder-80x110mm-250g",  # a wide can
+    "unknown-t6-cylinder-40x170mm-120g",  # a tall thin can
+)
+
 DEFAULT_GENERATOR = "zhao2021"
 GENERATORS = {
     "zhao2021": DropParams(),
@@ -93,31 +111,37 @@ def sample_drop_pose(name: str, rng: np.random.Generator, params: DropParams = D
 
 
 def generate_scene(
-    world: BulletWorld, n_objects: int, rng: np.random.Generator, params: DropParams = DropParams()
+    world: BulletWorld, n_objects: int, rng: np.random.Generator, params: DropParams = DropParams(),
+    unknown_objects: int = 0,
 ) -> Scene:
-    """Drop ``n_objects`` random catalogue objects into ``world`` and return the settled scene.
+    """Drop ``n_objects`` random catalogue objects (and ``unknown_objects`` test primitives from
+    UNKNOWN_TEST_OBJECTS) into ``world`` and return the settled scene.
 
     The world's previous objects are removed; the robot (if any) is left where it is (at home it
     is clear of the drop zone).
 
     Args:
         world: the world to drop into (its objects are replaced).
-        n_objects: 1 .. number of catalogue objects.
+        n_objects: 0 .. number of catalogue objects (at least 1 object in all).
         rng: the random generator (advanced by this call).
         params: drop parameters.
+        unknown_objects: 0 .. len(UNKNOWN_TEST_OBJECTS) objects outside the catalogue.
     Returns:
         Settled ground-truth poses of the objects on the table region (with ``keep_region``, all
         ``n_objects`` inside it unless ``max_attempts`` ran out: then the last attempt).
     Raises:
-        ValueError: ``n_objects`` out of range.
+        ValueError: ``n_objects`` or ``unknown_objects`` out of range.
     """
     names = list(world.catalogue.names)
-    if not 1 <= n_objects <= len(names):
-        raise ValueError(f"n_objects must be between 1 and {len(names)}, got {n_objects}")
+    if not 0 <= n_objects <= len(names) or not 0 <= unknown_objects <= len(UNKNOWN_TEST_OBJECTS) \
+            or n_objects + unknown_objects < 1:
+        raise ValueError(f"n_objects must be between 1 and {len(names)} (0 with unknown objects) and "
+                         f"unknown_objects between 0 and {len(UNKNOWN_TEST_OBJECTS)}, got {n_objects}, "
+                         f"{unknown_objects}")
     scene = Scene()
     for _ in range(max(1, params.max_attempts)):
-        scene = _drop_once(world, names, n_objects, rng, params)
-        if params.keep_region is None or _inside(scene, n_objects, params.keep_region):
+        scene = _drop_once(world, names, n_objects, rng, params, unknown_objects)
+        if params.keep_region is None or _inside(scene, n_objects + unknown_objects, params.keep_region):
             return scene
     return scene
 
@@ -130,15 +154,18 @@ def _inside(scene: Scene, n_objects: int, region: tuple[float, float, float]) ->
 
 
 def _drop_once(
-    world: BulletWorld, names: list[str], n_objects: int, rng: np.random.Generator, params: DropParams
+    world: BulletWorld, names: list[str], n_objects: int, rng: np.random.Generator, params: DropParams,
+    unknown_objects: int = 0,
 ) -> Scene:
     world.clear_objects()
-    order = rng.permutation(len(names))[:n_objects]
+    drops = [names[int(index)] for index in rng.permutation(len(names))[:n_objects]]
+    if unknown_objects > 0:  # no draws at all without them: the catalogue-only scenes are unchanged
+        drops += [UNKNOWN_TEST_OBJECTS[int(k)] for k in rng.permutation(len(UNKNOWN_TEST_OBJECTS))[:unknown_objects]]
+        drops = [drops[int(k)] for k in rng.permutation(len(drops))]
     world.add_fence(params.fence_inner_m, params.fence_height_m)
     table_friction = _friction(world, world.table_id)
     try:
-        for index in order:
-            name = names[int(index)]
+        for name in drops:
             world.add_object(name, sample_drop_pose(name, rng, params))
             if params.drop_friction is not None:
                 for body in (world.table_id, *(world.object_body(n) for n in world.object_names)):

@@ -1,7 +1,9 @@
 """od-scenes: generate random drop scenes in the published scene file format; compare their distribution.
 
-``od-scenes generate --objects N --count K --seed S [--generator G] --out DIR`` writes DIR/1.txt ..
-DIR/K.txt (``name x y z qx qy qz qw`` per line, world frame, metres). Scene k is the k-th scene drawn
+``od-scenes generate --objects N --count K --seed S [--generator G] [--unknown-objects U] --out DIR``
+writes DIR/1.txt .. DIR/K.txt (``name x y z qx qy qz qw`` per line, world frame, metres); with U > 0
+each scene also holds U test primitives outside the catalogue (scene_generation.UNKNOWN_TEST_OBJECTS,
+named by shape, size and mass: ``unknown-t5-cylinder-80x110mm-250g``). Scene k is the k-th scene drawn
 from one ``np.random.default_rng(S)`` in one headless world, so the same arguments give the same files.
 
 ``od-scenes compare --reference DIR --objects 3 4 --count K --seed S --out OUT`` compares the
@@ -23,7 +25,13 @@ import numpy as np
 from od_grasp_planner.object_catalogue import CatalogueError, load_catalogue
 from od_grasp_planner.scene_files import load_scene_file, save_scene_file
 from od_grasp_sim.bullet_world import BulletWorld
-from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, GENERATORS, drop_params_for, generate_scene
+from od_grasp_sim.scene_generation import (
+    DEFAULT_GENERATOR,
+    GENERATORS,
+    UNKNOWN_TEST_OBJECTS,
+    drop_params_for,
+    generate_scene,
+)
 from od_grasp_sim.scene_statistics import comparison_table, summarise_scenes, write_comparison_plot
 
 logger = logging.getLogger("od_scenes")
@@ -40,6 +48,8 @@ def _parser() -> argparse.ArgumentParser:
     gen.add_argument("--catalogue", type=Path, default=None, help="objects.yaml (default: the planner's)")
     gen.add_argument("--generator", choices=list(GENERATORS), default=DEFAULT_GENERATOR,
                      help=f"drop procedure (default {DEFAULT_GENERATOR}; see scene_generation.py)")
+    gen.add_argument("--unknown-objects", type=int, default=0, metavar="U",
+                     help="also drop U test primitives outside the catalogue (0..6, default 0)")
     cmp = sub.add_parser("compare", help="published scenes against our random drops: table and plot")
     cmp.add_argument("--reference", type=Path, required=True, help="folder with N/1.txt .. (published scenes)")
     cmp.add_argument("--objects", type=int, nargs="+", default=[3, 4], help="N values to compare")
@@ -67,13 +77,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.count < 1:
         logger.error("--count must be at least 1, got %d", args.count)
         return 2
+    if not 0 <= args.unknown_objects <= len(UNKNOWN_TEST_OBJECTS):
+        logger.error("--unknown-objects must be between 0 and %d, got %d", len(UNKNOWN_TEST_OBJECTS),
+                     args.unknown_objects)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(args.seed)
     params = drop_params_for(args.generator)
     start = time.perf_counter()
     with BulletWorld(catalogue, with_robot=False, seed=args.seed) as world:
         for k in range(1, args.count + 1):
-            scene = generate_scene(world, args.objects, rng, params)
+            scene = generate_scene(world, args.objects, rng, params, unknown_objects=args.unknown_objects)
             save_scene_file(args.out / f"{k}.txt", scene)
             logger.info("%s: %d objects", args.out / f"{k}.txt", len(scene.objects))
     logger.info("wrote %d scenes in %.1f s", args.count, time.perf_counter() - start)
