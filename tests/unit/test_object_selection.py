@@ -23,8 +23,14 @@ def test_a_second_identical_cube_is_unknown_not_a_second_instance():
     cloud = render_scene(Scene([cube]), CAT, CameraSpec(noise_std_m=0.001), extra_meshes=[twin])
     exact = PerceptionParams(visibility_slack_cells=0)  # the ray caster's silhouettes are exact
     result = estimate_objects(cloud.points_world, CAT, exact, camera_position=cloud.camera_position)
-    assert [o.name for o in result.objects] == ["mofang"]
-    assert len(result.unknown) == 1
+    assert [o.name for o in result.objects][0] == "mofang"
+    # issue 18: the twin is not a second mofang but a fitted primitive of its size (an object to pick)
+    assert len(result.objects) == 2 and result.objects[1].name.startswith("unknown-p1-box-")
+    assert np.allclose(sorted(CAT.get(result.objects[1].name).size), [0.06] * 3, atol=0.004)
+    assert np.linalg.norm(result.objects[1].pose[:3] - [0.72, 0.08, TABLE_TOP_Z + 0.03]) < 0.004
+    off = estimate_objects(cloud.points_world, CAT, PerceptionParams(visibility_slack_cells=0,
+                           unknown_fit_primitives=False), camera_position=cloud.camera_position)
+    assert [o.name for o in off.objects] == ["mofang"] and len(off.unknown) == 1
 
 
 def test_elongated_objects_need_more_inliers():

@@ -121,11 +121,14 @@ def test_stacked_and_touching_objects():
 
 @pytest.mark.parametrize("fallback", [False, True])
 def test_unknown_objects_are_reported_as_unknown_not_as_catalogue_objects(fallback):
+    """With unknown_fit_primitives off, clusters outside the catalogue are obstacle boxes (issue 18:
+    on, they are fitted primitives: test_clusters_outside_the_catalogue_become_fitted_primitives)."""
     scene = Scene([_obj("wangwang", (0.55, -0.1))])
     sphere_c = np.array([0.70, 0.05, TABLE_TOP_Z + 0.045])
     odd_box_c = np.array([0.60, 0.10, TABLE_TOP_Z + 0.02])
     extra = [sphere_mesh(sphere_c, 0.045), box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))]
-    params = PerceptionParams(global_registration_fallback=fallback, global_registration_iterations=2000)
+    params = PerceptionParams(global_registration_fallback=fallback, global_registration_iterations=2000,
+                              unknown_fit_primitives=False)
     result, _ = _run(scene, extra, params=params)
     assert [o.name for o in result.objects] == ["wangwang"]
     _check(result, scene)
@@ -133,11 +136,20 @@ def test_unknown_objects_are_reported_as_unknown_not_as_catalogue_objects(fallba
     assert len(result.unknown) == 2
     for c in (sphere_c, odd_box_c):
         assert np.min(np.linalg.norm(centres[:, :2] - c[:2], axis=1)) < 0.02
-    for u in result.unknown:
-        assert u.n_points >= PerceptionParams().unknown_min_points
-        assert u.centre[2] - u.half_extents[2] == pytest.approx(TABLE_TOP_Z, abs=0.003)  # reaches the table
-    scene_out = result.to_scene()
-    assert scene_out.names == ["wangwang"] and len(scene_out.unknown) == 2
+
+
+def test_clusters_outside_the_catalogue_become_fitted_primitives():
+    from od_grasp_planner.object_catalogue import load_catalogue
+
+    scene = Scene([_obj("wangwang", (0.55, -0.1))])
+    odd_box_c = np.array([0.60, 0.10, TABLE_TOP_Z + 0.02])
+    result, _ = _run(scene, [box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))])
+    assert [o.name for o in result.objects][0] == "wangwang" and not result.unknown
+    fitted = [o for o in result.objects if o.name.startswith("unknown-p")]
+    assert len(fitted) == 1 and fitted[0].id == 0
+    model = load_catalogue().get(fitted[0].name)
+    assert model.shape == "box" and np.allclose(sorted(model.size), [0.04, 0.04, 0.10], atol=0.004)
+    assert np.linalg.norm(fitted[0].pose[:3] - odd_box_c) < 0.004
 
 
 @pytest.mark.parametrize("cloud, status, words", [

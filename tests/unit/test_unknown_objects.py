@@ -117,3 +117,26 @@ def test_od_picks_objects_outside_the_catalogue_in_simulation(catalogue):
     assert result.success, result.message
     assert sorted(result.picked) == sorted(parse_scene_text(text, catalogue).names) and not result.fallen
     assert not remaining.objects
+
+
+def test_perception_reports_an_object_outside_the_catalogue_as_its_fitted_primitive(catalogue):
+    from od_grasp_planner.object_catalogue import is_primitive_name
+    from od_grasp_sim.bullet_world import BulletWorld
+    from od_grasp_sim.sim_config import load_sim_config
+    from od_perception.pose_estimation import estimate_objects
+
+    text = "leshi 0.62 0.08 0.123 0 0 0 1\nunknown-t5-cylinder-80x110mm-250g 0.66 -0.05 0.075 0 0 0 1\n"
+    with BulletWorld(catalogue, with_robot=False) as world:
+        world.load_scene(parse_scene_text(text, catalogue))
+        world.settle(max_s=1.0)
+        truth = world.object_poses()
+        frame = load_sim_config().make_camera().capture(world.client)
+    result = estimate_objects(frame.points_world, catalogue, seed=0)
+    by_kind = {is_primitive_name(o.name): o for o in result.objects}
+    assert sorted(o.name.startswith("unknown-") for o in result.objects) == [False, True], result.objects
+    assert by_kind[False].name == "leshi"
+    fitted = catalogue.get(by_kind[True].name)
+    assert fitted.shape == "cylinder" and abs(fitted.radius - 0.040) <= 0.003 and abs(fitted.height - 0.110) <= 0.003
+    true_centre = truth.get("unknown-t5-cylinder-80x110mm-250g").pose[:3]
+    assert np.linalg.norm(by_kind[True].pose[:3] - true_centre) < 0.005
+    assert by_kind[True].id == 0 and not result.unknown

@@ -9,7 +9,8 @@ without overlap and ray cast them (synthetic_clouds). Then run estimate_objects 
 
 - visible objects: ground-truth objects with at least ``--min-visible-points`` cloud points;
 - identified: visible objects reported under their own name within ``--match-distance-m``;
-- false ids: reported objects absent from the scene or farther than that from their true pose;
+- false ids: reported catalogue objects absent from the scene or farther than that from their true
+  pose; "unknown" counts the obstacle boxes and the fitted primitives (clusters left unidentified);
 - position error (mm) = |t_est - t_true|; rotation error (deg) modulo the object's symmetry
   (symmetry.rotation_error_modulo_symmetry), over the correctly named objects in the scene;
 - time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time);
@@ -38,7 +39,7 @@ from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from od_grasp_planner.object_catalogue import Catalogue, load_catalogue  # noqa: E402
+from od_grasp_planner.object_catalogue import Catalogue, is_primitive_name, load_catalogue  # noqa: E402
 from od_grasp_planner.scene_files import Scene  # noqa: E402
 from od_grasp_planner.transforms import pose_to_matrix  # noqa: E402
 from od_perception.perception_params import PerceptionParams, load_perception_params  # noqa: E402
@@ -93,9 +94,13 @@ def _errors(catalogue: Catalogue, scene: Scene, result: PerceptionResult, visibl
             args: argparse.Namespace) -> dict:
     truth = {o.name: o for o in scene.objects}
     seen = {o.name for o, n in zip(scene.objects, visible, strict=True) if n >= args.min_visible_points}
-    out = {"objects": len(seen), "identified": 0, "false_ids": 0, "pos_mm": [], "rot_deg": [], "missed": []}
+    out = {"objects": len(seen), "identified": 0, "false_ids": 0, "fitted": 0, "pos_mm": [], "rot_deg": [],
+           "missed": []}
     reported = set()
     for est in result.objects:
+        if is_primitive_name(est.name):  # a fitted primitive: a cluster left unidentified, as before
+            out["fitted"] += 1
+            continue
         if est.name not in truth:
             out["false_ids"] += 1
             continue
@@ -142,12 +147,12 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
         e = _errors(catalogue, scene, result, visible, args)
         for key in ("objects", "identified", "false_ids"):
             totals[key] += e[key]
-        totals["unknown"] += len(result.unknown)
+        totals["unknown"] += len(result.unknown) + e["fitted"]  # obstacle boxes and fitted primitives
         pos += e["pos_mm"]
         rot += e["rot_deg"]
         times.append(result.time_s)
         per_scene.append({"scene": k, "missed": e["missed"], "false_ids": e["false_ids"],
-                          "unknown": len(result.unknown), "warnings": result.warnings})
+                          "unknown": len(result.unknown) + e["fitted"], "warnings": result.warnings})
     return {
         "renderer": renderer,
         "camera": camera_info,

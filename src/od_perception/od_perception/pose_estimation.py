@@ -18,7 +18,11 @@ points (N, 3), world frame, metres
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
- -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> unknown boxes
+ -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> each fitted as an
+    upright box or cylinder (primitive_fitting, with ``unknown_fit_primitives``) and reported as an
+    object with a primitive name (``unknown-p<k>-box-<x>x<y>x<z>mm``, id 0: the planner grasps it);
+    a cluster the fit refuses (irregular, too flat, too wide for the gripper) -> an unknown box;
+    a catalogue object that is part of a larger unknown one is replaced by its fit (unknown_objects)
  -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
 
 Bad input (cloud_admission): an empty cloud, one with no finite point, too few points in the
@@ -45,11 +49,10 @@ import open3d as o3d
 
 from od_grasp_planner.object_catalogue import Catalogue
 from od_grasp_planner.scene_files import Scene, SceneObject
-from od_grasp_planner.transforms import matrix_to_pose
+from od_grasp_planner.transforms import matrix_to_pose, pose_to_matrix
 from od_perception.cloud_admission import PerceptionStatus, admit_cloud
 from od_perception.cloud_preprocessing import (
     TablePlane,
-    cluster_points,
     estimate_normals,
     fit_table_plane,
     nearest_neighbours,
@@ -61,9 +64,10 @@ from od_perception.object_selection import HypothesisScorer, Selected, select_ob
 from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
-from od_perception.residual_explanation import explain_residual, register_leftover_clusters, unexplained_mask
+from od_perception.residual_explanation import explain_residual, register_leftover_clusters
 from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs, revise_splits
 from od_perception.symmetry import canonical_transform
+from od_perception.unknown_objects import fit_unknown
 from od_perception.visibility import RangeImage
 
 _RESIDUAL_PASSES = 2  # re-segmentations of the unexplained points
@@ -77,7 +81,9 @@ __all__ = ["PerceivedObject", "PerceptionParams", "PerceptionResult", "Perceptio
 @dataclass(frozen=True)
 class PerceivedObject:
     """A recognised catalogue object: world pose [x, y, z, qx, qy, qz, qw] (canonical modulo
-    symmetry), fitness (supported share of the camera-facing model surface) and inlier RMSE (m)."""
+    symmetry), fitness (supported share of the camera-facing model surface) and inlier RMSE (m).
+    A fitted primitive (a cluster no catalogue model explains): a primitive name, id 0, fitness
+    1 - the fit's outline misfit, inlier RMSE 0 (not measured), n_inliers its cluster's points."""
 
     name: str
     id: int
@@ -114,24 +120,6 @@ class PerceptionResult:
             [SceneObject(o.name, np.array(o.pose)) for o in self.objects],
             [(np.array(u.centre), np.array(u.half_extents)) for u in self.unknown],
         )
-
-
-def _unknown_clusters(points: np.ndarray, scorer: HypothesisScorer, table: TablePlane,
-                      params: PerceptionParams) -> list[UnknownCluster]:
-    rest = points[unexplained_mask(points, scorer)]
-    if len(rest) < params.unknown_min_points:
-        return []
-    labels = cluster_points(rest, params.unknown_cluster_eps_m, 5)
-    out = []
-    for label in range(int(labels.max()) + 1 if len(labels) else 0):
-        cluster = rest[labels == label]
-        if len(cluster) < params.unknown_min_points:
-            continue
-        lo, hi = cluster.min(axis=0), cluster.max(axis=0)
-        if params.unknown_extend_to_table:
-            lo[2] = min(lo[2], -table.offset / table.normal[2])
-        out.append(UnknownCluster((lo + hi) / 2.0, (hi - lo) / 2.0, len(cluster)))
-    return out
 
 
 def _for_noise(params: PerceptionParams, table_rms_m: float) -> PerceptionParams:
@@ -227,11 +215,16 @@ def estimate_objects(
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)
+    fits, boxes = fit_unknown(objects, scorer, table, params, catalogue)  # may withdraw merged objects
     selected: list[Selected] = scorer.accepted
     for sel in selected:
         model = catalogue.get(sel.name)
         pose = matrix_to_pose(canonical_transform(model, sel.world_from_object))
         ev = sel.evaluation
         result.objects.append(PerceivedObject(model.name, model.id, pose, ev.fitness, ev.inlier_rmse_m, ev.n_inliers))
-    result.unknown = _unknown_clusters(objects, scorer, table, params)
+    for k, fit in enumerate(fits, start=1):
+        name = fit.name(f"p{k}")
+        pose = matrix_to_pose(canonical_transform(catalogue.get(name), pose_to_matrix(fit.pose)))
+        result.objects.append(PerceivedObject(name, 0, pose, 1.0 - fit.misfit, 0.0, fit.n_points))
+    result.unknown = [UnknownCluster(b.centre, b.half_extents, b.n_points) for b in boxes]
     return finish()
