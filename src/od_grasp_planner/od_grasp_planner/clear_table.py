@@ -312,9 +312,12 @@ class _Run:
             home = OK if delivered else self.go_home(name, scene)
             after = self.observe()
             judged_after = self.judge() if self.judge is not None else after
-            new_fallen = fallen_objects(judged, judged_after, exclude=name)
-            if not delivered and name not in judged_after.names:
-                new_fallen.append(name)  # not delivered, yet gone from the table: it fell off
+            # The judge's name of the grasped object (a judge that names objects otherwise, as the
+            # benchmark's ground truth does objects perception fitted, has name_of; issue 18).
+            judged_name = getattr(self.judge, "name_of", lambda n: n)(name)
+            new_fallen = fallen_objects(judged, judged_after, exclude=judged_name)
+            if not delivered and judged_name not in judged_after.names:
+                new_fallen.append(judged_name)  # not delivered, yet gone from the table: it fell off
             r.fallen += [n for n in new_fallen if n not in r.fallen]
             judged = judged_after
             if not home.success:

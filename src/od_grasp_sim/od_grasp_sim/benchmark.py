@@ -28,7 +28,7 @@ from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.fall_predictor import BulletFallPredictor
 from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, drop_params_for, generate_scene
-from od_grasp_sim.unknown_objects import UnknownTally
+from od_grasp_sim.unknown_objects import GroundTruthJudge, UnknownTally
 
 OBSERVE_MODES = ("ground_truth", "perception")
 _SCREENS: dict[int, FallScreen] = {}  # one private prediction world per catalogue, per process
@@ -163,7 +163,8 @@ def run_scene(
         backend = BulletBackend(world)
         observer = UnknownTally(make_observer(world, observe_mode, seed), scene)
         # Fallen objects are judged on ground truth in either mode (a physical outcome).
-        result = clear_table(observer, backend, recorder, method, params, judge=world.object_poses)
+        result = clear_table(observer, backend, recorder, method, params,
+                             judge=GroundTruthJudge(world.object_poses, observer))
         unknown = observer.record(world.object_poses(), result.fallen)
     finally:
         world.close()

@@ -13,6 +13,12 @@ perception's), so everything here is judged on the simulator's ground truth:
   objects at the drop pose); fallen: in the run's fallen list (ground truth in both modes);
   left: still on the table at the end.
 
+The loop's fallen rule compares ground-truth observations (the benchmark's judge) and excludes the
+object it grasped; perception names a fitted object otherwise than the simulator, so
+``GroundTruthJudge.name_of`` gives the ground-truth name of a grasped object: the one whose centre
+lay nearest (within IDENTIFIED_WITHIN_M) to where perception last saw it, in the ground truth
+taken before the pick (on tables with test primitives only).
+
 ``python -m od_grasp_sim.unknown_objects DIR`` sums these over DIR/runs.jsonl per N and method.
 """
 
@@ -39,11 +45,13 @@ class UnknownTally:
         self._observe = observe
         self.truth = truth
         self.first: Scene | None = None
+        self.last_seen: dict[str, np.ndarray] = {}  # object name -> its last observed position
 
     def __call__(self) -> Scene:
         scene = self._observe()
         if self.first is None:
             self.first = scene
+        self.last_seen.update((o.name, o.pose[:3].copy()) for o in scene.objects)
         return scene
 
     def record(self, final_truth: Scene, fallen: list[str]) -> dict[str, int]:
@@ -70,6 +78,39 @@ class UnknownTally:
             else:
                 counts["picked"] += 1
         return counts
+
+
+class GroundTruthJudge:
+    """The judge of the fallen rule: ground truth (() -> Scene), with name_of (module docstring)."""
+
+    def __init__(self, truth: Callable[[], Scene], tally: UnknownTally):
+        self._truth = truth
+        self._tally = tally
+        self.previous: Scene | None = None
+        self.current: Scene | None = None
+
+    def __call__(self) -> Scene:
+        self.previous, self.current = self.current, self._truth()
+        return self.current
+
+    def name_of(self, name: str) -> str:
+        """The ground-truth name of the object the loop calls ``name``: on tables with test
+        primitives, the truth object nearest (within IDENTIFIED_WITHIN_M) to where the loop last
+        saw ``name``, unless ``name`` itself lies there (perception may take a primitive for a
+        catalogue object too); elsewhere ``name`` (the figures of catalogue-only tables stay as
+        they were)."""
+        before = self.previous if self.previous is not None else self.current
+        seen = self._tally.last_seen.get(name)
+        if before is None or seen is None or not any(is_primitive_name(n) for n in self._tally.truth.names):
+            return name
+        positions = np.array([o.pose[:3] for o in before.objects]).reshape(-1, 3)
+        if len(positions) == 0:
+            return name
+        distance = np.linalg.norm(positions - seen, axis=1)
+        if name in before.names and distance[before.names.index(name)] <= IDENTIFIED_WITHIN_M:
+            return name
+        k = int(np.argmin(distance))
+        return before.objects[k].name if distance[k] <= IDENTIFIED_WITHIN_M else name
 
 
 def summarise_unknown(runs: list[dict]) -> list[dict]:

@@ -9,9 +9,7 @@ After selection (pose_estimation), the still unexplained object points are clust
    part by the 60 mm one, a 170 mm can by the 135 mm one). The object's explained points and every
    cluster touching it are fitted together (primitive_fitting); when the fit holds
    (primitive_fitting's limits, containment and coverage included, the footprint from the top face
-   only: a pile below a correctly identified object is not one object with it), shares the object's top (the
-   0.98 quantile of the object's explained points' heights within ``MERGE_TOP_TOLERANCE_M`` of the
-   fit's top: the catalogue model was placed inside it, up against its top face) and differs from
+   only: a pile below a correctly identified object is not one object with it) and differs from
    the catalogue model (other shape, or a size more than ``MERGE_SIZE_DIFFERENCE_M`` off: box
    edges compared sorted) in its footprint, not only in its height (the same footprint and top with
    more height below is the object and what supports it: a can on a pile), the catalogue object
@@ -41,7 +39,6 @@ from od_perception.primitive_fitting import PrimitiveFit, PrimitiveFitParams, fi
 from od_perception.residual_explanation import unexplained_mask
 
 MERGE_SIZE_DIFFERENCE_M = 0.008
-MERGE_TOP_TOLERANCE_M = 0.006
 
 
 @dataclass(frozen=True)
@@ -102,10 +99,6 @@ def _merge(points: np.ndarray, clusters: list[np.ndarray], scorer: HypothesisSco
         model = catalogue.get(sel.name)
         if fit is None or not differs_from_model(fit, model) or \
                 same_footprint(fit, model, sel.world_from_object, table.normal):
-            continue
-        fit_top = float(fit.pose[:3] @ table.normal) + table.offset + fit.size_mm[-1] / 2000.0
-        own_top = float(np.quantile(own @ table.normal + table.offset, 0.98))
-        if abs(fit_top - own_top) > MERGE_TOP_TOLERANCE_M:
             continue
         scorer.accepted.remove(sel)
         fits.append(fit)
