@@ -72,3 +72,9 @@ class InvalidInput(ValueError):
     def __init__(self, code: ErrorCode, message: str):
         super().__init__(message)
         self.code = ErrorCode(code)
+
+    def __reduce__(self):
+        """Pickled with both arguments: an od-bench worker's exception reaches the pool (without
+        this, unpickling called __init__ with the message only, the pool's result thread died and
+        od-bench hung)."""
+        return type(self), (self.code, str(self))
