@@ -5,7 +5,10 @@ UDP fragments on loopback, and with the default 208 KB socket buffer a best-effo
 whenever the receiver is not scheduled in time: playing 9 clouds at 2 Hz on this loaded 2-core
 machine, a subscriber received 1-5 of them; with this profile in the publishing process, 9 of 9
 (2026-12-16; the subscriber needs nothing). The profile keeps every transport on this machine:
-shared memory, and UDP bound to 127.0.0.1 only. ``use_large_data_profile()`` sets
+shared memory, and UDP bound to 127.0.0.1 only. Discovery announces a participant 10 times at
+0.1 s (Fast DDS: 5) and then every 1 s (3 s): a replay graph's nodes were seen by the bring-up's
+probe about 2 s after they were ready, and od-bringup --replay waited 3.7-4.0 s for a graph up
+in 1.6 s; with these settings 1.5-2.0 s (idle machine, 2026-12-16). ``use_large_data_profile()`` sets
 FASTRTPS_DEFAULT_PROFILES_FILE for this process (before rclpy.init) unless the user set one.
 """
 
@@ -37,6 +40,12 @@ PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
         <transport_id>od_udp_loopback</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements><count>10</count><period><nanosec>100000000</nanosec></period></initialAnnouncements>
+          <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
     </rtps>
   </participant>
 </profiles>
