@@ -10,6 +10,7 @@ pytest.importorskip("rclpy")
 
 from rclpy.clock import Clock  # noqa: E402
 
+from od_grasp_planner.ros import service_planner  # noqa: E402
 from od_grasp_planner.ros.server_watch import Loss  # noqa: E402
 from od_grasp_planner.ros.service_planner import MAX_SENDS, PlannerUnavailable, ServicePlanner  # noqa: E402
 from od_interfaces_py.srv import PlanMotion  # noqa: E402
@@ -47,13 +48,13 @@ class Client:
 
 
 class Watch:
-    """Reports ``loss`` for every send."""
+    """Reports ``loss`` for every send; the supervisor's pid of the server is ``pid``."""
 
-    def __init__(self, loss: Loss | None):
-        self.loss = loss
+    def __init__(self, loss: Loss | None, pid: str | None = None):
+        self.loss, self.pid = loss, pid
 
     def sent(self, service: str):
-        return SimpleNamespace(service=service)
+        return SimpleNamespace(service=service, pid=self.pid)
 
     def lost(self, _sent):
         return self.loss
@@ -106,3 +107,21 @@ def test_no_sign_and_no_answer_ends_at_the_deadline():
     with pytest.raises(PlannerUnavailable, match="did not answer"):
         planner._call(client, SERVICE, PlanMotion.Request())
     assert len(client.sent) == 1
+
+
+def test_a_silent_server_that_never_answered_us_gets_the_request_again(monkeypatch):
+    """CI (2026-12-16): the first request to a restarted planner_node vanished with no sign on the
+    graph (its request reader had not matched the executor's writer yet) and the goal waited 60 s.
+    A server whose pid has not answered us yet gets the request again after a silence."""
+    monkeypatch.setattr(service_planner, "FIRST_ANSWER_SILENCE_S", 0.3)
+    node = Node()
+    planner = ServicePlanner(node, timeout_s=5.0, watch=Watch(None, pid="200"))
+    client = Client(answered_at=2)
+    assert planner._call(client, SERVICE, PlanMotion.Request()).message == "planned"
+    assert len(client.sent) == 2 and planner.resends == 1 and "no answer in 0 s" in node.warnings[0]
+    # The same server answered before: its silence is planning, not a lost request.
+    quiet = Client(answered_at=0)
+    planner.timeout_s = 0.5
+    with pytest.raises(PlannerUnavailable, match="did not answer"):
+        planner._call(quiet, SERVICE, PlanMotion.Request())
+    assert len(quiet.sent) == 1

@@ -19,6 +19,7 @@ from od_grasp_planner.planner_interface import MotionRequest, MotionResult
 from od_grasp_planner.ros import msg_conversions as mc
 from od_grasp_planner.ros import plan_conversions as pc
 from od_grasp_planner.ros.request_deadline import deadline_to_msg
+from od_grasp_planner.ros.server_watch import Loss
 from od_interfaces_py.srv import PlanClearTable, PlanMotion
 
 PLAN_SERVICE = "/od/plan_clear_table"
@@ -27,6 +28,7 @@ MOTION_SERVICE = "/od/plan_motion"
 
 ANSWER_GRACE_S = 2.0  # waited past the request's deadline for the planner's DEADLINE_PASSED answer
 MAX_SENDS = 3  # a request is sent again (server_watch.Loss.resend) at most this many times in all
+FIRST_ANSWER_SILENCE_S = 3.0  # to a server that never answered us: sent again after this silence (doubling)
 
 
 class PlannerUnavailable(RuntimeError):
@@ -45,6 +47,7 @@ class ServicePlanner:
     def __init__(self, node: Node, callback_group=None, timeout_s: float = 60.0, watch=None):
         self.node, self.timeout_s, self.watch = node, timeout_s, watch
         self.resends = 0  # requests sent again because their server had been replaced (server_watch.Loss)
+        self._answered_pid: str | None = None  # the supervisor's pid of the server that answered us last
         self.table_client = node.create_client(PlanClearTable, PLAN_SERVICE, callback_group=callback_group)
         self.motion_client = node.create_client(PlanMotion, MOTION_SERVICE, callback_group=callback_group)
 
@@ -62,9 +65,15 @@ class ServicePlanner:
         give_up = time.monotonic() + self.timeout_s + ANSWER_GRACE_S
         for sends in range(1, MAX_SENDS + 1):
             sent = self.watch.sent(service) if self.watch is not None else None
+            pid = getattr(sent, "pid", None)
+            # A server that has not answered us since it started (a restart) may not have matched our
+            # request writer yet although the graph shows it: the request can vanish without any sign.
+            silence_s = FIRST_ANSWER_SILENCE_S * 2 ** (sends - 1) if pid is not None and pid != self._answered_pid \
+                else None
             future = client.call_async(request)
-            loss = self._wait(future, sent, give_up)
+            loss = self._wait(future, sent, give_up, silence_s)
             if future.done():
+                self._answered_pid = pid
                 break
             client.remove_pending_request(future)
             if loss is None:
@@ -78,15 +87,19 @@ class ServicePlanner:
             raise PlanDeadlinePassed(f"{service}: {response.message} (deadline {self.timeout_s:.0f} s)")
         return response
 
-    def _wait(self, future, sent, give_up: float):
-        """Wait for ``future`` until ``give_up`` (monotonic s); the watch's Loss if it saw one first."""
-        next_look = time.monotonic() + 0.2
+    def _wait(self, future, sent, give_up: float, silence_s: float | None = None):
+        """Wait for ``future`` until ``give_up`` (monotonic s); the watch's Loss if it saw one first, or
+        a resend Loss after ``silence_s`` without an answer (None: no such limit)."""
+        start = next_look = time.monotonic()
         while not future.done() and time.monotonic() < give_up:
             time.sleep(0.001)
-            if sent is not None and time.monotonic() > next_look and not future.done():
-                next_look = time.monotonic() + 0.2
+            if sent is not None and time.monotonic() > next_look + 0.2 and not future.done():
+                next_look = time.monotonic()
                 if loss := self.watch.lost(sent):  # issue 13: a dead planner never answers; do not wait it out
                     return loss
+                if silence_s is not None and next_look - start > silence_s:
+                    return Loss(f"no answer in {silence_s:.0f} s from the {sent.service} server started since "
+                                "our last answer", resend=True)
         return None
 
     def plan_table(self, scene, method: str, start_q: np.ndarray, excluded_grasps=frozenset(),
