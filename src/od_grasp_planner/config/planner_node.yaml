@@ -6,7 +6,7 @@ planner_node:
     transit_clearance_m: 0.005    # margin kept from scene objects on joint-space transits, m
     max_joint_state_age_s: 2.0    # refuse to plan on an older /joint_states, s (0 = no limit)
     max_objects_age_s: 0.0        # refuse to plan on an older objects message, s (0 = no limit)
-    input_wait_s: 1.0             # a plan request waits this long for a first objects / joint-state message, s
+    input_wait_s: 5.0             # a plan request waits this long for a first objects / joint-state message, s (a restarted planner may take 2-3 s to discover its publishers)
     order_time_limit_s: 0.1       # branch-and-bound budget, s
     planning_check_budget: 20000  # collision checks the joint paths of one trial may spend
     max_trials: 0                 # motion-planning trials per call (0 = every candidate)

@@ -53,7 +53,7 @@ PARAMS = (
               (0.0, 3600.0)),
     ParamSpec("max_objects_age_s", 0.0, "refuse to plan when the objects message is older, s (0 = no limit)",
               (0.0, 3600.0)),
-    ParamSpec("input_wait_s", 1.0, "how long a plan request waits for the first objects / joint-state message "
+    ParamSpec("input_wait_s", 5.0, "how long a plan request waits for the first objects / joint-state message "
               "when none has arrived yet (e.g. right after start-up, before discovery), s", (0.0, 60.0)),
     ParamSpec("order_time_limit_s", 0.1, "branch-and-bound time budget, s", (0.001, 60.0)),
     ParamSpec("planning_check_budget", ConfigurationParams().planning_check_budget, "collision checks the "
