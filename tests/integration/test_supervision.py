@@ -135,14 +135,12 @@ def test_fail_fast_stops_the_graph_at_the_first_death(tmp_path, ros_domain_id, c
 
 
 
-def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is_served(tmp_path, ros_domain_id,
-                                                                                          client_node):
-    """kill -9 of planner_node at the second pick's approach of a 3-object goal: the goal used to
-    wait the plan service's 60 s; now it aborts PLANNER_UNAVAILABLE within seconds naming
-    planner_node, keeping the first pick; after od-bringup's restart a new goal clears the table."""
+def _kill_at_the_second_approach_then_serve_again(tmp_path, ros_domain_id, client_node, victim: str, code: int):
+    """kill -9 of ``victim`` at the second pick's approach of a 3-object goal; the goal must end
+    with ``code`` within 20 s keeping its first pick, and after od-bringup's restart a new goal
+    must clear a new table. Returns the killed goal's result."""
     from action_msgs.msg import GoalStatus
 
-    from od_grasp_planner.outcomes import ErrorCode
     from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
 
     diagnostics = Diagnostics(client_node)
@@ -151,29 +149,43 @@ def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is
     killed_at: list[float] = []
     try:
         status = diagnostics.wait(lambda d: all(_running(n, 0)(d) for n in ("sim_node", "planner_node")), 90.0)
-        planner_pid = int(status["od-bringup: planner_node"]["pid"])
+        pid = int(status[f"od-bringup: {victim}"]["pid"])
         assert reset_scene(client, 3, 1, timeout_s=30.0).success
 
         def on_feedback(msg) -> None:
             f = msg.feedback
             if not killed_at and f.stage == "approach" and f.picked_count >= 1:
-                os.kill(planner_pid, signal.SIGKILL)
+                os.kill(pid, signal.SIGKILL)
                 killed_at.append(time.monotonic())
 
-        accepted, state, result = clear_table_goal(client, "od", feedback=on_feedback, timeout_s=120.0)
+        accepted, state, killed = clear_table_goal(client, "od", feedback=on_feedback, timeout_s=120.0)
         ended = time.monotonic()
         assert accepted and killed_at, "the goal ended before its second approach"
-        assert state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.PLANNER_UNAVAILABLE, result
+        assert state == GoalStatus.STATUS_ABORTED and killed.error_code == code, killed
         assert ended - killed_at[0] < 20.0, f"the goal ended {ended - killed_at[0]:.1f} s after the kill"
-        assert "planner_node" in result.message, result.message
-        assert len(result.picked) >= 1 and result.trials >= 1, result  # the first pick is kept
+        assert len(killed.picked) >= 1, killed  # the first pick is kept
 
-        diagnostics.wait(_running("planner_node", 1), 60.0)
+        diagnostics.wait(_running(victim, 1), 60.0)
         assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
         accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
         assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
+        return killed
     finally:
         _stop(proc, log)
+
+
+def test_a_goal_that_loses_planner_node_ends_within_seconds_and_the_next_goal_is_served(tmp_path, ros_domain_id,
+                                                                                          client_node):
+    """kill -9 of planner_node at the second pick's approach of a 3-object goal: the goal used to
+    wait the plan service's 60 s; now it aborts PLANNER_UNAVAILABLE within seconds naming
+    planner_node, keeping the first pick; after od-bringup's restart a new goal clears the table
+    (its first plan request may go to the restarted planner before the executor discovered it:
+    that request is sent again, ServicePlanner)."""
+    from od_grasp_planner.outcomes import ErrorCode
+
+    killed = _kill_at_the_second_approach_then_serve_again(tmp_path, ros_domain_id, client_node, "planner_node",
+                                                           ErrorCode.PLANNER_UNAVAILABLE)
+    assert "planner_node" in killed.message and killed.trials >= 1, killed
 
 
 def test_a_goal_whose_simulator_is_restarted_mid_motion_is_not_reported_cleared(tmp_path, ros_domain_id,
@@ -182,36 +194,7 @@ def test_a_goal_whose_simulator_is_restarted_mid_motion_is_not_reported_cleared(
     before the motion's deadline; the loop used to go on in the new world and report the table
     cleared ("0 picked, 1 fallen", 2 of 68 goals of a soak). The goal ends ROBOT_UNAVAILABLE with
     its first pick, and after the restart a new goal clears a new table."""
-    from action_msgs.msg import GoalStatus
-
     from od_grasp_planner.outcomes import ErrorCode
-    from od_grasp_planner.ros.demo import clear_table_goal, reset_scene
 
-    diagnostics = Diagnostics(client_node)
-    proc, log = _start_bringup(tmp_path, ros_domain_id)
-    client = SimpleNamespace(node=client_node)
-    killed_at: list[float] = []
-    try:
-        status = diagnostics.wait(lambda d: all(_running(n, 0)(d) for n in ("sim_node", "planner_node")), 90.0)
-        sim_pid = int(status["od-bringup: sim_node"]["pid"])
-        assert reset_scene(client, 3, 1, timeout_s=30.0).success
-
-        def on_feedback(msg) -> None:
-            f = msg.feedback
-            if not killed_at and f.stage == "approach" and f.picked_count >= 1:
-                os.kill(sim_pid, signal.SIGKILL)
-                killed_at.append(time.monotonic())
-
-        accepted, state, result = clear_table_goal(client, "od", feedback=on_feedback, timeout_s=120.0)
-        ended = time.monotonic()
-        assert accepted and killed_at, "the goal ended before its second approach"
-        assert state == GoalStatus.STATUS_ABORTED and result.error_code == ErrorCode.ROBOT_UNAVAILABLE, result
-        assert ended - killed_at[0] < 20.0, f"the goal ended {ended - killed_at[0]:.1f} s after the kill"
-        assert len(result.picked) >= 1, result
-
-        diagnostics.wait(_running("sim_node", 1), 60.0)
-        assert _retry(lambda: reset_scene(client, 2, 3, timeout_s=30.0)).success
-        accepted, state, result = clear_table_goal(client, "gr", timeout_s=120.0)
-        assert accepted and state == GoalStatus.STATUS_SUCCEEDED and result.success, result.message
-    finally:
-        _stop(proc, log)
+    _kill_at_the_second_approach_then_serve_again(tmp_path, ros_domain_id, client_node, "sim_node",
+                                                  ErrorCode.ROBOT_UNAVAILABLE)
