@@ -34,7 +34,8 @@ def test_player_publishes_in_order_with_recorded_qos_and_clock(tmp_path, client_
             writer.write_message(bt.SCENE_TOPIC, t0 + k * 200_000_000, bt.string_message(f"s{k}"))
     labels, clocks = [], []
     done = threading.Event()
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    # Depth 10: a depth-1 queue kept only the newest label when the callback ran late (CI: ['s0', 's2']).
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
     def on_label(msg):
         labels.append(msg.data)
