@@ -21,7 +21,7 @@ def test_a_second_identical_cube_is_unknown_not_a_second_instance():
     cube = SceneObject("mofang", matrix_to_pose(make_transform(translation=np.array([0.58, -0.08, 0.05]))))
     twin = box_mesh(np.array([0.72, 0.08, TABLE_TOP_Z + 0.03]), np.full(3, 0.03))
     cloud = render_scene(Scene([cube]), CAT, CameraSpec(noise_std_m=0.001), extra_meshes=[twin])
-    exact = PerceptionParams(visibility_slack_cells=0)  # the ray caster's silhouettes are exact
+    exact = PerceptionParams(visibility_slack_cells=0, unknown_fit_primitives=True)  # exact silhouettes; fitting on
     result = estimate_objects(cloud.points_world, CAT, exact, camera_position=cloud.camera_position)
     assert [o.name for o in result.objects][0] == "mofang"
     # issue 18: the twin is not a second mofang but a fitted primitive of its size (an object to pick)

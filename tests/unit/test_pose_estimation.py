@@ -143,7 +143,8 @@ def test_clusters_outside_the_catalogue_become_fitted_primitives():
 
     scene = Scene([_obj("wangwang", (0.55, -0.1))])
     odd_box_c = np.array([0.60, 0.10, TABLE_TOP_Z + 0.02])
-    result, _ = _run(scene, [box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))])
+    result, _ = _run(scene, [box_mesh(odd_box_c, np.array([0.05, 0.02, 0.02]))],
+                     params=PerceptionParams(unknown_fit_primitives=True))  # opt-in (config/perception.yaml)
     assert [o.name for o in result.objects][0] == "wangwang" and not result.unknown
     fitted = [o for o in result.objects if o.name.startswith("unknown-p")]
     assert len(fitted) == 1 and fitted[0].id == 0

@@ -123,6 +123,7 @@ def test_perception_reports_an_object_outside_the_catalogue_as_its_fitted_primit
     from od_grasp_planner.object_catalogue import is_primitive_name
     from od_grasp_sim.bullet_world import BulletWorld
     from od_grasp_sim.sim_config import load_sim_config
+    from od_perception.perception_params import PerceptionParams
     from od_perception.pose_estimation import estimate_objects
 
     text = "leshi 0.62 0.08 0.123 0 0 0 1\nunknown-t5-cylinder-80x110mm-250g 0.66 -0.05 0.075 0 0 0 1\n"
@@ -131,7 +132,7 @@ def test_perception_reports_an_object_outside_the_catalogue_as_its_fitted_primit
         world.settle(max_s=1.0)
         truth = world.object_poses()
         frame = load_sim_config().make_camera().capture(world.client)
-    result = estimate_objects(frame.points_world, catalogue, seed=0)
+    result = estimate_objects(frame.points_world, catalogue, PerceptionParams(unknown_fit_primitives=True), seed=0)
     by_kind = {is_primitive_name(o.name): o for o in result.objects}
     assert sorted(o.name.startswith("unknown-") for o in result.objects) == [False, True], result.objects
     assert by_kind[False].name == "leshi"

@@ -73,21 +73,25 @@ def prepare_world(spec: SceneSpec, catalogue: Catalogue, seed: int) -> tuple[Bul
     return world, scene
 
 
-def make_observer(world: BulletWorld, mode: str, seed: int):
-    """observe() -> Scene from ground truth, or from the simulated depth camera + perception."""
+def make_observer(world: BulletWorld, mode: str, seed: int, fit_primitives: bool = False):
+    """observe() -> Scene from ground truth, or from the simulated depth camera + perception
+    (``fit_primitives``: unknown clusters fitted as objects, for tables with objects outside the
+    catalogue; off by default, as in config/perception.yaml)."""
     if mode == "ground_truth":
         return world.object_poses
     if mode != "perception":
         raise ValueError(f"unknown observation mode {mode!r}; expected one of {OBSERVE_MODES}")
     from od_grasp_sim.sim_config import load_sim_config
+    from od_perception.perception_params import PerceptionParams
     from od_perception.pose_estimation import estimate_objects
 
+    params = PerceptionParams(unknown_fit_primitives=fit_primitives)
     camera = load_sim_config().make_camera()  # config/sim.yaml's camera (Kinect v1 model by default)
     robot_ids = (world.robot.body_id,) if world.robot is not None else ()
 
     def observe() -> Scene:
         frame = camera.capture(world.client, exclude_body_ids=robot_ids)
-        return estimate_objects(frame.points_world, world.catalogue, seed=seed).to_scene()
+        return estimate_objects(frame.points_world, world.catalogue, params, seed=seed).to_scene()
 
     return observe
 
@@ -161,7 +165,8 @@ def run_scene(
     world, scene = prepare_world(spec, context.catalogue, seed)
     try:
         backend = BulletBackend(world)
-        observer = UnknownTally(make_observer(world, observe_mode, seed), scene)
+        fit = spec.unknown_objects > 0  # tables with objects outside the catalogue: fit unknown clusters
+        observer = UnknownTally(make_observer(world, observe_mode, seed, fit_primitives=fit), scene)
         # Fallen objects are judged on ground truth in either mode (a physical outcome).
         result = clear_table(observer, backend, recorder, method, params,
                              judge=GroundTruthJudge(world.object_poses, observer))

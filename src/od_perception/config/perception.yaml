@@ -65,7 +65,7 @@ perception_node:
     unknown_cluster_eps_m: 0.01   # DBSCAN radius over the unexplained points
     unknown_min_points: 40        # smaller unexplained clusters are ignored
     unknown_extend_to_table: true # an unknown box reaches down to the table plane
-    unknown_fit_primitives: true  # a cluster no model explains is fitted as a box or cylinder and reported
+    unknown_fit_primitives: false # a cluster no model explains is fitted as a box or cylinder and reported
                                   # as an object to pick (primitive_fitting.py); false: an obstacle box only
     # Threads for per-model ranking and per-hypothesis refinement (each open3d call on one thread;
     # the results are bit for bit the same for any number: parallel_work.py). 1 in a process that

@@ -68,7 +68,7 @@ class PerceptionParams:
     unknown_cluster_eps_m: float = 0.01
     unknown_min_points: int = 40
     unknown_extend_to_table: bool = True
-    unknown_fit_primitives: bool = True
+    unknown_fit_primitives: bool = False
     worker_threads: int = 2
     camera_position_m: tuple[float, float, float] = (0.25, 0.0, 0.85)
     projector_position_m: tuple[float, float, float] = (0.25, -0.075, 0.85)
