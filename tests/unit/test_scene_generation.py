@@ -165,3 +165,24 @@ def test_cli_compare_writes_table_and_plot(tmp_path, catalogue):
     assert "| catalogue-friction | 2 |" in table
     assert (out / "scene_comparison.png").stat().st_size > 1000
     assert main(["compare", "--reference", str(tmp_path / "missing"), "--objects", "2", "--out", str(out)]) == 2
+
+
+def test_accepted_piles_stay_at_rest_when_left_alone(catalogue):
+    """od-bench's random-3 scene 4 of seed 0 loses a box within 1 s of the settle when nothing
+    checks that the pile is at rest; with the rest check its drop is accepted only at rest."""
+    from dataclasses import replace
+
+    from od_grasp_planner.table_changes import fallen_objects
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world, scene_rng
+    from od_grasp_sim.scene_generation import drop_params_for
+
+    world, scene = prepare_world(SceneSpec(3, 4), catalogue, 0)
+    with world:
+        world.step(int(round(10.0 / world.time_step)))
+        assert fallen_objects(scene, world.object_poses()) == []
+        unchecked = replace(drop_params_for("zhao2021"), rest_check_s=None)
+        before = generate_scene(world, 3, scene_rng(0, 3, 4), unchecked)
+        world.step(int(round(10.0 / world.time_step)))
+        assert fallen_objects(before, world.object_poses()) != []
+    with pytest.raises(ValueError, match="rest_check_s"):
+        DropParams(rest_check_s=0.0)

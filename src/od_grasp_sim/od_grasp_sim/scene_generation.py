@@ -36,6 +36,18 @@ K = 0 draws nothing more: every scene is the one drawn before.
 [ours] Objects leaning on the fence can topple off the table once it is removed: a scene with an
 object outside the accepted region (``DropParams.keep_region``) or lost is rejected and the drop
 repeated with the same rng, at most ``max_attempts`` times.
+
+[ours] Only piles at rest are accepted (``zhao2021``, since 2026-12-16, fourth shift). The settle
+stops once every object has been slower than 5 mm/s and 0.05 rad/s for 0.05 s, and a pile can be
+that slow for a moment and then topple: of the first 20 drops per N = 3..6, 17 of 80 lost an object
+(a can tipping over, a cube sliding off a box) within 10 s with nobody touching them, between
+0.25 and 6.5 s after the settle. The benchmark counted those as falls caused by the robot. After
+the final settle the pile is therefore left alone for ``rest_check_s`` (10 s) more; when any object
+moves more than ``rest_move_m`` (5 mm) or turns more than ``rest_turn_rad`` (3 degrees) from its
+settled pose, the drop is rejected and repeated as above. Accepted piles are returned as they stand
+at the end of the check. Measured on those 80 drops, the motion is bimodal: the piles kept moved at
+most 2.1 mm and 1.3 degrees; the rejected ones moved 22-263 mm or left the table. ``None`` turns
+the check off (``catalogue-friction`` keeps the drops it made before).
 """
 
 from __future__ import annotations
@@ -68,10 +80,16 @@ class DropParams:
     # Accept a scene only if every object ends inside this region (x range, |y| max) and none is lost.
     keep_region: tuple[float, float, float] | None = (0.5, 0.78, 0.14)
     max_attempts: int = 20
+    # Accept a pile only if left alone this long it moves at most rest_move_m / rest_turn_rad (None: no check).
+    rest_check_s: float | None = 10.0
+    rest_move_m: float = 0.005
+    rest_turn_rad: float = np.deg2rad(3.0)
 
     def __post_init__(self) -> None:
         if self.drop_friction is not None and not self.drop_friction > 0:
             raise ValueError(f"drop_friction must be positive or None, got {self.drop_friction!r}")
+        if self.rest_check_s is not None and not self.rest_check_s > 0:
+            raise ValueError(f"rest_check_s must be positive seconds or None, got {self.rest_check_s!r}")
 
 
 # Test objects outside the catalogue (primitive names: edges or diameter x height in mm, mass in g).
@@ -87,7 +105,7 @@ UNKNOWN_TEST_OBJECTS = (
 DEFAULT_GENERATOR = "zhao2021"
 GENERATORS = {
     "zhao2021": DropParams(),
-    "catalogue-friction": DropParams(drop_friction=None, keep_region=(0.5, 0.8, 0.15)),
+    "catalogue-friction": DropParams(drop_friction=None, keep_region=(0.5, 0.8, 0.15), rest_check_s=None),
 }
 
 
@@ -128,7 +146,8 @@ def generate_scene(
         unknown_objects: 0 .. len(UNKNOWN_TEST_OBJECTS) objects outside the catalogue.
     Returns:
         Settled ground-truth poses of the objects on the table region (with ``keep_region``, all
-        ``n_objects`` inside it unless ``max_attempts`` ran out: then the last attempt).
+        ``n_objects`` inside it, and with ``rest_check_s`` at rest, unless ``max_attempts`` ran
+        out: then the last attempt).
     Raises:
         ValueError: ``n_objects`` or ``unknown_objects`` out of range.
     """
@@ -141,9 +160,36 @@ def generate_scene(
     scene = Scene()
     for _ in range(max(1, params.max_attempts)):
         scene = _drop_once(world, names, n_objects, rng, params, unknown_objects)
-        if params.keep_region is None or _inside(scene, n_objects + unknown_objects, params.keep_region):
+        if params.keep_region is not None and not _inside(scene, n_objects + unknown_objects, params.keep_region):
+            continue
+        if params.rest_check_s is None:
             return scene
+        rested = _left_alone(world, scene, params)
+        if rested is not None:
+            return rested
     return scene
+
+
+def _left_alone(world: BulletWorld, settled: Scene, params: DropParams, chunk_s: float = 0.25) -> Scene | None:
+    """Step ``world`` for ``params.rest_check_s`` seconds in chunks of ``chunk_s``; the poses at the
+    end, or None as soon as an object of ``settled`` moved more than ``rest_move_m`` metres (position)
+    or turned more than ``rest_turn_rad`` radians (relative rotation angle 2 acos |<q0, q>|), or vanished."""
+    q0 = np.array([o.pose[3:] for o in settled.objects])
+    p0 = np.array([o.pose[:3] for o in settled.objects])
+    steps_per_chunk = max(1, int(round(chunk_s / world.time_step)))
+    chunks = max(1, int(np.ceil(params.rest_check_s / (steps_per_chunk * world.time_step))))
+    now = settled
+    for _ in range(chunks):
+        world.step(steps_per_chunk)
+        now = world.object_poses()
+        if now.names != settled.names:
+            return None
+        poses = np.array([o.pose for o in now.objects])
+        moved = np.linalg.norm(poses[:, :3] - p0, axis=1)
+        turned = 2.0 * np.arccos(np.clip(np.abs(np.sum(poses[:, 3:] * q0, axis=1)), 0.0, 1.0))
+        if np.any(moved > params.rest_move_m) or np.any(turned > params.rest_turn_rad):
+            return None
+    return now
 
 
 def _inside(scene: Scene, n_objects: int, region: tuple[float, float, float]) -> bool:
