@@ -63,3 +63,25 @@ def test_a_second_motion_is_refused_busy_and_a_cancel_stops_the_arm(catalogue):
         assert seen[0][:3] == ("done", RobotCode.NONE, "")
     finally:
         served.close()
+
+
+def test_the_served_world_is_built_from_the_sim_config(catalogue):
+    """sim_node passes config/sim.yaml: its physics, backend limits and drop parameters are used."""
+    from dataclasses import replace
+
+    from od_grasp_sim.sim_config import SimConfig
+
+    base = SimConfig()
+    fast = replace(base.drop, rest_check_s=None, keep_region=None, max_attempts=1)
+    config = replace(base, world=replace(base.world, solver_iterations=50),
+                     backend=replace(base.backend, finger_force_n=20.0), drop=fast)
+    served = ServedWorld(catalogue, seed=0, config=config)
+    other = ServedWorld(catalogue, seed=0, config=replace(config, drop=replace(fast, offset_cm_max=0)))
+    try:
+        assert served.backend.config.finger_force_n == 20.0
+        a, b = served.drop(2, seed=0), other.drop(2, seed=0)
+        assert a.names == b.names
+        assert not np.allclose([o.pose for o in a.objects], [o.pose for o in b.objects], atol=1e-4)
+    finally:
+        served.close()
+        other.close()

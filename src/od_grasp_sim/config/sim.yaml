@@ -1,6 +1,11 @@
 # od_grasp_sim core parameters (read by od_grasp_sim.sim_config.load_sim_config).
 # World frame = robot base frame (x forward, z up). Units in the comments. Every value here
 # equals the dataclass default; change a value here to override it.
+# Who reads what: sim_node uses every section (world: time step and solver iterations; its seed
+# and gui come from sim_node.yaml); od-bench and the graph benchmark on perceived poses, and
+# od-perception-eval, use the camera and kinect_v1 sections. od-bench's and od-scenes' physics,
+# backend and drops stay the defaults (named generators: --generator), and od-bag capture uses
+# the default camera, so that published figures and bags do not depend on this file.
 world:
   time_step_s: 0.004166666666666667  # physics step, s (1/240)
   solver_iterations: 100             # constraint solver iterations per step
@@ -73,3 +78,6 @@ drop:                                # random drops of Zhao et al. 2021 (generat
   drop_friction: 30.0                # lateral friction of objects and table while dropping (null: catalogue friction throughout)
   keep_region: [0.5, 0.78, 0.14]     # m, accept a scene only with all objects in x 0.5..0.78, |y| <= 0.14
   max_attempts: 20                   # drops tried before returning the last attempt
+  rest_check_s: 10.0                 # s, the settled pile is left alone this long ... (null: no check)
+  rest_move_m: 0.005                 # m, ... and the drop repeated if an object moves farther ...
+  rest_turn_rad: 0.05235987755982989 # rad, ... or turns more (3 degrees)

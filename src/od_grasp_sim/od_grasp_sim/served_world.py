@@ -28,6 +28,7 @@ from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.reset_requests import ResetPlan
 from od_grasp_sim.scene_generation import generate_scene
+from od_grasp_sim.sim_config import SimConfig
 
 
 @functools.cache
@@ -78,10 +79,15 @@ class ServedWorld:
         catalogue: the objects.
         seed: seed of the first world's random generator.
         gui: open the pybullet GUI (needs a display).
+        config: physics (``world``: time step, solver iterations), the backend's gripper and
+            trajectory limits (``backend``) and the random drops (``drop``); its ``world.seed``
+            and ``world.gui`` are not used (``seed`` and ``gui`` are). Default: the defaults,
+            which config/sim.yaml repeats.
     """
 
-    def __init__(self, catalogue: Catalogue, seed: int, gui: bool = False):
+    def __init__(self, catalogue: Catalogue, seed: int, gui: bool = False, config: SimConfig | None = None):
         self.catalogue, self.gui = catalogue, gui
+        self.config = config if config is not None else SimConfig()
         self.sim_lock = threading.RLock()  # every pybullet call
         self.motion_lock = threading.Lock()  # one motion (or reset) at a time
         self._step_hook: Callable[[], None] | None = None  # set while a motion runs
@@ -124,17 +130,21 @@ class ServedWorld:
             if self.world is not None:
                 self.world.close()
                 release_freed_memory()
-            self.world = BulletWorld(self.catalogue, gui=self.gui, seed=seed)
+            physics = self.config.world
+            self.world = BulletWorld(self.catalogue, gui=self.gui, time_step=physics.time_step_s, seed=seed,
+                                     solver_iterations=physics.solver_iterations)
             self.world.set_joint_positions(rd.HOME_JOINTS)
-            self.backend = BulletBackend(_SteppedWorld(self.world, self._after_step))
+            self.backend = BulletBackend(_SteppedWorld(self.world, self._after_step), config=self.config.backend)
             self._refresh_state()
 
     def drop(self, num_objects: int, seed: int) -> Scene:
         """A fresh world with ``num_objects`` dropped as od-bench drops scene index 0 of ``seed``
-        (scene rng [seed, num_objects, 0]); returns the generated scene."""
+        (scene rng [seed, num_objects, 0], drop parameters ``config.drop``: with the defaults, the
+        zhao2021 generator's); returns the generated scene."""
         with self.sim_lock:
             self.fresh_world(seed)
-            return generate_scene(self.world, num_objects, np.random.default_rng([seed, num_objects, 0]))
+            return generate_scene(self.world, num_objects, np.random.default_rng([seed, num_objects, 0]),
+                                  self.config.drop)
 
     def apply_reset(self, plan: ResetPlan, world_seed: int) -> Scene:
         """A fresh world with what ``plan`` asks for, settled (a given scene in a world seeded with

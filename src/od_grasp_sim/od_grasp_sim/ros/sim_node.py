@@ -29,6 +29,7 @@ from od_grasp_sim.ros.goal_activity import GoalActivity
 from od_grasp_sim.ros.motion_servers import MotionServers
 from od_grasp_sim.ros.reset_service import ResetService
 from od_grasp_sim.served_world import ServedWorld
+from od_grasp_sim.sim_config import load_sim_config
 from od_interfaces_py.msg import ObjectPoseArray
 
 PARAMS = (
@@ -52,7 +53,8 @@ class SimNode(Node):
         super().__init__("sim_node")
         self.params = p = NodeParameters(self, PARAMS)
         self.catalogue = load_catalogue()
-        self.served = ServedWorld(self.catalogue, int(p.seed), gui=bool(p.gui))
+        self.sim_config = load_sim_config()  # config/sim.yaml: physics, camera, backend, drops
+        self.served = ServedWorld(self.catalogue, int(p.seed), gui=bool(p.gui), config=self.sim_config)
         self._camera = None
         group = ReentrantCallbackGroup()
         self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
@@ -80,11 +82,9 @@ class SimNode(Node):
     def _publish_cloud(self) -> None:
         if not self.params.publish_cloud or self.cloud_pub.get_subscription_count() == 0:
             return
-        from od_grasp_sim.sim_config import load_sim_config
-
         served = self.served
         with served.sim_lock:  # stamped at capture: nothing moves while the lock is held
-            self._camera = self._camera or load_sim_config().make_camera()  # config/sim.yaml's camera
+            self._camera = self._camera or self.sim_config.make_camera()  # config/sim.yaml's camera
             image = self._camera.render(served.world.client, exclude_body_ids=(served.world.robot.body_id,))
             stamp = self.get_clock().now().to_msg()
         frame = self._camera.measure(image)  # the noise model, outside the simulation lock
