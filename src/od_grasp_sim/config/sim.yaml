@@ -78,6 +78,6 @@ drop:                                # random drops of Zhao et al. 2021 (generat
   drop_friction: 30.0                # lateral friction of objects and table while dropping (null: catalogue friction throughout)
   keep_region: [0.5, 0.78, 0.14]     # m, accept a scene only with all objects in x 0.5..0.78, |y| <= 0.14
   max_attempts: 20                   # drops tried before returning the last attempt
-  rest_check_s: 10.0                 # s, the settled pile is left alone this long ... (null: no check)
+  rest_check_s: 20.0                 # s, the settled pile is left alone this long ... (null: no check)
   rest_move_m: 0.005                 # m, ... and the drop repeated if an object moves farther ...
   rest_turn_rad: 0.05235987755982989 # rad, ... or turns more (3 degrees)

@@ -46,12 +46,16 @@ stops once every object has been slower than 5 mm/s and 0.05 rad/s for 0.05 s, a
 that slow for a moment and then topple: of the first 20 drops per N = 3..6, 17 of 80 lost an object
 (a can tipping over, a cube sliding off a box) within 10 s with nobody touching them, between
 0.25 and 6.5 s after the settle. The benchmark counted those as falls caused by the robot. After
-the final settle the pile is therefore left alone for ``rest_check_s`` (10 s) more; when any object
+the final settle the pile is therefore left alone for ``rest_check_s`` (20 s) more; when any object
 moves more than ``rest_move_m`` (5 mm) or turns more than ``rest_turn_rad`` (3 degrees) from its
 settled pose, the drop is rejected and repeated as above. Accepted piles are returned as they stand
 at the end of the check. Measured on those 80 drops, the motion is bimodal: the piles kept moved at
-most 2.1 mm and 1.3 degrees; the rejected ones moved 22-263 mm or left the table. ``None`` turns
-the check off (``catalogue-friction`` keeps the drops it made before).
+most 2.1 mm and 1.3 degrees; the rejected ones moved 22-263 mm or left the table. Why 20 s: with a
+10 s check, 7 of the 13 objects OD let fall in the 200 tables of ``make bench`` fell with nobody
+touching the table, 6 of them 0.75-7 s after the check (a can on a can whose contact points wander
+until one carries the load); with 20 s those 6 piles are redrawn and 1 of the 7 (a fall 31.5 s
+after the check) remains. ``None`` turns the check off (``catalogue-friction`` keeps the drops it
+made before).
 """
 
 from __future__ import annotations
@@ -85,7 +89,7 @@ class DropParams:
     keep_region: tuple[float, float, float] | None = (0.5, 0.78, 0.14)
     max_attempts: int = 20
     # Accept a pile only if left alone this long it moves at most rest_move_m / rest_turn_rad (None: no check).
-    rest_check_s: float | None = 10.0
+    rest_check_s: float | None = 20.0
     rest_move_m: float = 0.005
     rest_turn_rad: float = np.deg2rad(3.0)
 
