@@ -80,6 +80,9 @@ fi
 PKG_HASH=$( (cat src/*/setup.py src/*/setup.cfg; echo "$REQ_HASH") | sha256sum | cut -d' ' -f1)
 if ! stamp_ok packages "$PKG_HASH"; then
   log "installing od_grasp_planner, od_grasp_sim, od_perception (editable)"
+  # The install writes every console script again: a script whose entry point moved or went
+  # away must not stay behind in lib/<pkg>/ (nor its link in bin/).
+  for pkg in od_grasp_planner od_grasp_sim od_perception; do rm -f "$V/lib/$pkg"/*; done
   "$V/bin/pip" install -q --no-deps --no-build-isolation \
     -e src/od_grasp_planner -e src/od_grasp_sim -e src/od_perception 2>&1 | grep -v '^WARNING: Location' || true
   "$V/bin/python" -c 'import od_grasp_planner, od_grasp_sim, od_perception' \
@@ -88,6 +91,7 @@ if ! stamp_ok packages "$PKG_HASH"; then
   for pkg in od_grasp_planner od_grasp_sim od_perception; do
     for script in "$V/lib/$pkg"/*; do [ -f "$script" ] && ln -sf "$script" "$V/bin/$(basename "$script")"; done
   done
+  for link in "$V/bin"/*; do [ -L "$link" ] && [ ! -e "$link" ] && rm -f "$link"; done
   stamp_set packages "$PKG_HASH"
 fi
 log "ready: $V ($(du -sh "$V" 2>/dev/null | cut -f1))"

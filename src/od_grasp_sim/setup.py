@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "od-scenes = od_grasp_sim.scenes_cli:main",
             "od-bench = od_grasp_sim.benchmark_cli:main",
+            "od-perception-eval = od_grasp_sim.perception_eval_cli:main",
             "od-bag = od_grasp_sim.bag_cli:main",
             "sim_node = od_grasp_sim.ros.sim_node:main",
         ],

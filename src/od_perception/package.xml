@@ -17,8 +17,6 @@
   <exec_depend>od_grasp_planner</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <!-- Not declared, because od_grasp_sim depends on this package (a cycle colcon refuses):
-       od-perception-eval's simulated-camera mode imports od_grasp_sim inside a function. -->
   <!-- launch/*.launch.py (ros2 launch) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -25,7 +25,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "od-perception-eval = od_perception.perception_eval_cli:main",
             "perception_node = od_perception.ros.perception_node:main",
         ],
     },

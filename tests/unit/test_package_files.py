@@ -47,9 +47,6 @@ ROS_PACKAGES = {
 }
 # Imported but with no rosdep key: the package.xml says so in a comment, pip installs it.
 NO_ROSDEP_KEY = {"ompl"}
-# Imported lazily (inside a function) and not declared, because the reverse dependency is declared
-# and colcon refuses a cycle: od-perception-eval renders scenes with od_grasp_sim's camera.
-UNDECLARED_CYCLE = {("od_perception", "od_grasp_sim")}
 
 
 def _imports(path: Path) -> dict[str, bool]:
@@ -94,11 +91,8 @@ def test_package_xml_declares_exactly_what_the_package_imports(package):
     import sys
 
     needed, unknown = set(), set()
-    for name, eager in _package_imports(package).items():
+    for name in _package_imports(package):
         if name in sys.stdlib_module_names or name == package or name in NO_ROSDEP_KEY:
-            continue
-        if (package, name) in UNDECLARED_CYCLE:
-            assert not eager, f"{package} imports {name} at module level: the lazy cycle exception no longer holds"
             continue
         if name in ROS_PACKAGES:
             needed.add(name)

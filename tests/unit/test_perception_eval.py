@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from od_perception.perception_eval_cli import main
+from od_grasp_sim.perception_eval_cli import main
 
 KEYS = {"scenes", "objects", "identified", "false_ids", "unknown", "position_error_mm", "rotation_error_deg", "time_s"}
 

@@ -4,8 +4,8 @@ For each of K scenes (one seeded rng for all): drop N objects in the pybullet si
 (od_grasp_sim.scene_generation.generate_scene) and capture its depth camera (the camera of
 od_grasp_sim's config/sim.yaml, or ``--sim-config``: the Kinect v1 model by default; ``--camera-model
 ideal`` for the noiseless rendering; seeded with ``--seed``), or, with
-``--renderer synthetic`` (or when the simulator cannot be imported), place N objects at rest
-without overlap and ray cast them (synthetic_clouds). Then run estimate_objects and compare:
+``--renderer synthetic``, place N objects at rest without overlap and ray cast them
+(od_perception.synthetic_clouds). Then run estimate_objects and compare:
 
 - visible objects: ground-truth objects with at least ``--min-visible-points`` cloud points;
 - identified: visible objects reported under their own name within ``--match-distance-m``;
@@ -19,6 +19,9 @@ without overlap and ray cast them (synthetic_clouds). Then run estimate_objects 
 
 The JSON summary names the camera (``camera``: model, geometry and, for kinect_v1, the error
 model's parameters). Exit status 0, or 2 for bad arguments.
+
+It lives in od_grasp_sim, the package above od_perception: it needs the simulator and the
+perception core, and od_perception imports nothing of the simulator.
 """
 
 from __future__ import annotations
@@ -42,12 +45,15 @@ import numpy as np  # noqa: E402
 from od_grasp_planner.object_catalogue import Catalogue, is_primitive_name, load_catalogue  # noqa: E402
 from od_grasp_planner.scene_files import Scene  # noqa: E402
 from od_grasp_planner.transforms import pose_to_matrix  # noqa: E402
+from od_grasp_sim.bullet_world import BulletWorld  # noqa: E402
+from od_grasp_sim.scene_generation import generate_scene  # noqa: E402
+from od_grasp_sim.sim_config import load_sim_config  # noqa: E402
 from od_perception.perception_params import PerceptionParams, load_perception_params  # noqa: E402
 from od_perception.pose_estimation import PerceptionResult, estimate_objects  # noqa: E402
 from od_perception.symmetry import rotation_error_modulo_symmetry  # noqa: E402
 from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene  # noqa: E402
 
-LOG = logging.getLogger("od_perception.eval")
+LOG = logging.getLogger("od_grasp_sim.perception_eval")
 
 
 def _synthetic_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.random.Generator,
@@ -63,10 +69,6 @@ def _synthetic_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.ra
 
 def _bullet_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.random.Generator,
                    camera_info: dict) -> Iterator[tuple]:
-    from od_grasp_sim.bullet_world import BulletWorld
-    from od_grasp_sim.scene_generation import generate_scene
-    from od_grasp_sim.sim_config import load_sim_config
-
     config = load_sim_config(args.sim_config)
     camera = config.make_camera(seed=args.seed, **({"model": args.camera_model} if args.camera_model else {}))
     camera_info.update(_camera_description(camera))
@@ -130,14 +132,7 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
     """Evaluate perception over ``args.scenes`` scenes; the summary dictionary (see module docstring)."""
     catalogue = load_catalogue()
     rng = np.random.default_rng(args.seed)
-    renderer = args.renderer
-    if renderer == "bullet":
-        try:
-            import od_grasp_sim.scene_generation  # noqa: F401
-        except ImportError as exc:
-            print(f"od-perception-eval: simulator unavailable ({exc}); using the synthetic renderer", file=sys.stderr)
-            renderer = "synthetic"
-    frames = _bullet_frames if renderer == "bullet" else _synthetic_frames
+    frames = _bullet_frames if args.renderer == "bullet" else _synthetic_frames
     totals = {"objects": 0, "identified": 0, "false_ids": 0, "unknown": 0}
     pos, rot, times, cpu_times, per_scene, camera_info = [], [], [], [], [], {}
     for k, (scene, points, visible, camera) in enumerate(frames(catalogue, args, rng, camera_info)):
@@ -154,7 +149,7 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
         per_scene.append({"scene": k, "missed": e["missed"], "false_ids": e["false_ids"],
                           "unknown": len(result.unknown) + e["fitted"], "warnings": result.warnings})
     return {
-        "renderer": renderer,
+        "renderer": args.renderer,
         "camera": camera_info,
         "seed": args.seed,
         "objects_per_scene": args.objects,
