@@ -116,9 +116,9 @@ def test_cli_rejects_bad_arguments(tmp_path):
 
 def test_default_generator_keeps_its_documented_distribution(catalogue):
     """The zhao2021 drops of od-bench's first 20 four-object scenes stay within the bounds the
-    scene_generation docstring documents (measured with the rest check: 13.8 % stacked, 13.8 %
-    centre above 0.16 m, 0 % tilted, 3.5 % of cylinders lying, all within x 0.53..0.77,
-    |y| <= 0.12; published sets 18 / 13.5 / 1.5 / 12.6 %); today's catalogue-friction drops stack
+    scene_generation docstring documents (measured with the 20 s rest check: 12.5 % stacked,
+    12.5 % centre above 0.16 m, 0 % tilted, 5.3 % of cylinders lying, all within x 0.53..0.77,
+    |y| <= 0.124; published sets 18 / 13.5 / 1.5 / 12.6 %); today's catalogue-friction drops stack
     far less."""
     from od_grasp_sim.benchmark import scene_rng
     from od_grasp_sim.scene_generation import drop_params_for
