@@ -20,8 +20,8 @@ Two generators (``GENERATORS``, ``od-scenes generate --generator``, ``od-bench -
   3- and 4-object scenes (scene_statistics.py, ``od-scenes compare``): 1.0 gives 3-5 % stacked
   objects against their 13-18 %; 1000 gives 24 % at N = 4 (both without the rest check below).
   Documented distribution (seeded samples of 50 scenes, N = 3 / 4, with the 20 s rest check; the
-  published sets in brackets): stacked 5.3 / 12 % [13 / 18 %], centre above 0.16 m 5.3 / 10 %
-  [11 / 13.5 %], tilted 0.7 / 1.5 % [0.7 / 1.5 %], cylinders lying 4 / 4.5 % [9 / 13 %: ours stay
+  published sets in brackets; ``od-scenes compare``): stacked 6 / 12 % [13 / 18 %], centre above
+  0.16 m 6 / 10 % [11 / 13.5 %], tilted 0.7 / 1.5 % [0.7 / 1.5 %], cylinders lying 4 / 5 % [9 / 13 %: ours stay
   upright more often]. Before the rest check the drops stacked 12 / 18.5 %: about half of our
   stacks at N = 3 topple untouched at the catalogue friction, while all 100 published scenes
   stand the same check. Drop frictions of 100 and 1000 give the same 6 / 13-14.5 % at rest (10 s
