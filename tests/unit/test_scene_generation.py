@@ -133,7 +133,7 @@ def test_default_generator_keeps_its_documented_distribution(catalogue):
     assert ours["objects"] == 80
     assert 0.5 <= ours["x_min"] and ours["x_max"] <= 0.78 and max(-ours["y_min"], ours["y_max"]) <= 0.14
     assert 0.63 <= ours["x_mean"] <= 0.67 and 0.06 <= ours["x_sd"] <= 0.085
-    assert 0.12 <= ours["raised"] <= 0.26
+    assert 0.09 <= ours["raised"] <= 0.22
     assert 0.08 <= ours["high"] <= 0.20
     assert ours["tilted"] <= 0.05 and ours["lying"] <= 0.12
     legacy = sample("catalogue-friction", 10)
