@@ -54,3 +54,29 @@ def test_box_faces_give_a_guess_at_the_truth_and_nothing_sinks_into_the_table():
     assert pos < 0.004 and rot < 3.0
     for h in hyps:
         assert lowest_height(CAT.get(h.name), h.world_from_object, UP, TABLE_OFFSET) > -0.0101
+
+
+def test_a_coaxial_stack_of_two_cans_in_one_segment_gives_a_guess_for_each():
+    # weiquan (r 23 mm) standing on wangwang (r 32 mm): region growing joins their sides.
+    lower = make_transform(translation=np.array([0.70, 0.02, 0.02 + 0.045]))
+    upper = make_transform(translation=np.array([0.70, 0.02, 0.02 + 0.09 + 0.0675]))
+    clouds = model_clouds(CAT)
+    parts = [clouds[n].visible_samples(t, CAMERA) for n, t in (("wangwang", lower), ("weiquan", upper))]
+    pts, nrm = np.vstack([p for p, _ in parts]), np.vstack([n for _, n in parts])
+    side = np.abs(nrm[:, 2]) < 0.5
+    pts, nrm = pts[side] + np.random.default_rng(0).normal(0, 0.0005, (side.sum(), 3)), nrm[side]
+    hyps = generate_hypotheses(pts, nrm, np.zeros(len(pts), dtype=int), CAT, UP, TABLE_OFFSET, PerceptionParams(),
+                               np.random.default_rng(0))
+    for name, truth in (("wangwang", lower), ("weiquan", upper)):
+        pos, rot = _closest(hyps, name, truth)
+        assert pos < 0.006 and rot < 3.0, name
+
+
+def test_a_can_top_partly_hidden_gives_a_guess_at_the_truth():
+    truth = make_transform(translation=np.array([0.72, 0.05, 0.02 + 0.045]))  # wangwang standing
+    pts, nrm = model_clouds(CAT)["wangwang"].visible_samples(truth, CAMERA)
+    top = (nrm[:, 2] > 0.9) & (pts[:, 0] > 0.725)  # the nearer 37 mm of the 64 mm cap hidden
+    hyps = generate_hypotheses(pts[top], nrm[top], np.zeros(int(top.sum()), dtype=int), CAT, UP, TABLE_OFFSET,
+                               PerceptionParams(), np.random.default_rng(0))
+    pos, _ = _closest(hyps, "wangwang", truth)
+    assert pos < 0.006

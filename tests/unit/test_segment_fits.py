@@ -50,3 +50,15 @@ def test_frame_with_axis_is_a_rotation_with_that_z():
         r = frame_with_axis(axis)
         assert np.allclose(r.T @ r, np.eye(3)) and np.linalg.det(r) == pytest.approx(1.0)
         assert np.allclose(r[:, 2], axis / np.linalg.norm(axis))
+
+
+def test_ransac_plane_drops_a_few_tangent_can_points_beyond_a_gap():
+    rng = np.random.default_rng(2)
+    yy, zz = np.meshgrid(np.arange(-0.03, 0.03, 0.004), np.arange(0.03, 0.17, 0.004))
+    face = np.column_stack([np.full(yy.size, 0.565), yy.ravel(), zz.ravel()])
+    # A dozen points of a can side above, where it touches the face's plane, 2 cm past the face.
+    line = np.column_stack([np.full(12, 0.565), np.zeros(12), 0.19 + 0.006 * np.arange(12)])
+    pts = np.vstack([face, line]) + rng.normal(0, 0.0003, (len(face) + 12, 3))
+    nrm = np.tile([-1.0, 0.0, 0.0], (len(pts), 1))
+    plane, inliers = robust_plane_fit(pts, nrm, np.random.default_rng(0))
+    assert inliers[: len(face)].mean() > 0.9 and not inliers[len(face):].any()

@@ -13,8 +13,8 @@ points (N, 3), world frame, metres
     several models in turn
  -> each accepted object is re-scored against all the others; one that conflicts with later ones
     is selected again among its own and the unused models' guesses, pairs of cans of nearly
-    equal radius get a model swap check, and an object next to unexplained points a split check
-    (selection_revision)
+    equal radius get a model swap check, an object next to unexplained points a split check, and
+    every object a comparison with the unused models' guesses near it (selection_revision)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
@@ -65,7 +65,12 @@ from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters
-from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs, revise_splits
+from od_perception.selection_revision import (
+    revise_conflicts,
+    revise_confusable_pairs,
+    revise_splits,
+    revise_substitutions,
+)
 from od_perception.symmetry import canonical_transform
 from od_perception.unknown_objects import fit_unknown
 from od_perception.visibility import RangeImage
@@ -211,7 +216,8 @@ def estimate_objects(
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
-    if revise_conflicts(scorer) + revise_confusable_pairs(scorer) + revise_splits(objects, scorer):
+    if (revise_conflicts(scorer) + revise_confusable_pairs(scorer) + revise_splits(objects, scorer)
+            + revise_substitutions(scorer)):
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)

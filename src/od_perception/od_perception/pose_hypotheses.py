@@ -2,8 +2,9 @@
 
 Each segment (points P, normals N, world frame, metres) is fitted as a plane and as a can side
 (segment_fits): a plane when its RMS is at most 1.5 mm, a can side when the circle fit's RMS is at
-most 2 mm and under half the plane's (both for a small, nearly flat arc), RANSAC fits of both
-otherwise.
+most 2 mm and under half the plane's (both for a small, nearly flat arc), otherwise sequential
+RANSAC fits of both (up to three rounds of a can side then a plane, each on the points earlier fits
+left: a stack of cans of two radii, or a box face with a can on it, is one segment).
 
 Guesses (4x4 world_from_object):
 
@@ -15,7 +16,8 @@ Guesses (4x4 world_from_object):
   edges along the sides of the segment's minimum-area rectangle (both assignments), centred on the
   rectangle or with a model corner on each rectangle corner (occluded or merged coplanar faces);
   centre = face centre - n e_k. For each cylinder model whose cap can hold the segment: axis = n,
-  centre = rectangle centre - n h / 2.
+  centre = rectangle centre - n h / 2, and, for a rectangle side shorter than the diameter (a cap
+  partly hidden), also shifted so that the disc touches either end of that side.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from od_perception.symmetry import canonical_rotations
 _PLANE_RMS_M = 0.0015  # a segment this flat (RMS off its plane) is a plane
 _CIRCLE_RMS_M = 0.002  # a segment this close (RMS) to its fitted circle is a cylinder side
 MAX_SINK_M = 0.01  # a guess whose lowest point is deeper below the table top is dropped
+_MIXED_ROUNDS = 3  # sequential RANSAC rounds on a segment that mixes surfaces
 
 
 @dataclass(frozen=True)
@@ -77,11 +80,12 @@ def cylinder_side_guesses(
     """Guesses for a cylinder model on a cylinder-side segment (empty when its radius does not fit).
 
     The axis is the segment's; the axis position is fitted for the model's radius r_m: in the plane
-    perpendicular to the axis each point p with in-plane unit normal n gives a centre p - r_m n, and
-    their median is the centre; the model is kept when the RMS of |p - centre| - r_m is at most
-    2 mm. With ``table`` (plane normal, offset) and an axis within 30 degrees of the plane normal,
-    one more guess stands the can on the table (its bottom rim on the plane): the lower end of a
-    standing can is often hidden behind others.
+    perpendicular to the axis each point p with in-plane unit normal n gives a centre p - r_m n,
+    their median starts three Gauss-Newton steps of the least-squares centre of a circle of radius
+    r_m; the model is kept when the RMS of |p - centre| - r_m is at most 2 mm. With ``table``
+    (plane normal, offset) and an axis within 30 degrees of the plane normal, one more guess
+    stands the can on the table (its bottom rim on the plane): the lower end of a standing can is
+    often hidden behind others.
     """
     if fit.axis is None or len(points) < 3:
         return []
@@ -92,7 +96,8 @@ def cylinder_side_guesses(
     ok = length > 0.5  # normals clearly perpendicular to the axis
     if ok.sum() < 3:
         return []
-    centre2 = np.median(xy[ok] - model.radius * nxy[ok] / length[ok, None], axis=0)
+    centre2 = _fixed_radius_centre(xy, np.median(xy[ok] - model.radius * nxy[ok] / length[ok, None], axis=0),
+                                   model.radius)
     rms = float(np.sqrt(np.mean((np.linalg.norm(xy - centre2, axis=1) - model.radius) ** 2)))
     if rms > _CIRCLE_RMS_M:
         return []
@@ -112,6 +117,23 @@ def cylinder_side_guesses(
             rest = c * model.height / 2.0 + model.radius * np.sqrt(max(1.0 - c * c, 0.0))
             centres.add((rest - h0) / c)
     return [_transform(rot, axis_point + tc * axis) for tc in sorted(centres)]
+
+
+def _fixed_radius_centre(xy: np.ndarray, centre: np.ndarray, radius_m: float, steps: int = 3) -> np.ndarray:
+    """Gauss-Newton steps from ``centre`` on sum_i (|xy_i - c| - r)^2 over c (2-D, metres): the
+    least-squares centre of a circle of the model's radius r (the normals' median centre is biased
+    by a millimetre where noisy normals tilt near the silhouette)."""
+    c = np.asarray(centre, dtype=float)
+    for _ in range(steps):
+        d = xy - c
+        rho = np.linalg.norm(d, axis=1)
+        good = rho > 1e-9
+        if good.sum() < 3:
+            break
+        jac = -d[good] / rho[good, None]
+        step, *_ = np.linalg.lstsq(jac, -(rho[good] - radius_m), rcond=None)
+        c = c + step
+    return c
 
 
 @dataclass(frozen=True)
@@ -138,12 +160,19 @@ def planar_guesses(model: ObjectModel, rect: FaceRectangle, slack_m: float, merg
 
     A face guess is made when the rectangle fits the model face within ``slack_m``, or exceeds it
     along one side by at most ``merge_m`` (coplanar faces of touching boxes merged into one segment).
+    A cap guess is centred on the rectangle and, along each side shorter than the diameter by more
+    than ``slack_m`` (a cap partly hidden behind a nearer object), also with the disc touching
+    either end of that side: offsets 0 and +-(r - s / 2) along it (s its length), all combinations.
     """
     n, u, v, size = rect.normal, rect.u, rect.v, rect.size
     if model.shape == "cylinder":
-        if size.max() > 2 * model.radius + slack_m:
+        r = model.radius
+        if size.max() > 2 * r + slack_m:
             return []
-        return [_transform(frame_with_axis(n), rect.centre - n * model.height / 2.0)]
+        offsets = [[0.0, r - s / 2.0, s / 2.0 - r] if 2 * r - s > slack_m else [0.0] for s in size]
+        rot = frame_with_axis(n)
+        return [_transform(rot, rect.centre + du * u + dv * v - n * model.height / 2.0)
+                for du in offsets[0] for dv in offsets[1]]
     half = np.asarray(model.half_extents)
     out = []
     for k in range(3):
@@ -194,6 +223,39 @@ def _transform(rot: np.ndarray, centre: np.ndarray) -> np.ndarray:
     return t
 
 
+def mixed_segment_surfaces(
+    points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, radius_range_m: tuple[float, float],
+    min_points: int, rounds: int = _MIXED_ROUNDS,
+) -> list[tuple[str, SegmentFit, np.ndarray, np.ndarray]]:
+    """Surfaces of a segment that is neither one plane nor one can side (sequential RANSAC).
+
+    Each round fits a RANSAC can side, then a RANSAC plane (segment_fits), each to the points no
+    earlier fit explained; a fit with at least ``min_points`` inliers is kept as a surface (kind,
+    fit, points, normals) and its inliers removed (so a plane never takes the strip of a can side
+    tangent to it); at most ``rounds`` rounds, fewer when fewer than ``min_points`` points are left
+    or a round finds nothing. Region growing joins the sides of a
+    coaxial stack of cans of different radii, or a box face with the can on it: one RANSAC fit
+    explains one of them, the next round the other.
+    """
+    surfaces: list[tuple[str, SegmentFit, np.ndarray, np.ndarray]] = []
+    left = np.arange(len(points))
+    for _ in range(rounds):
+        found = False
+        for kind in ("cylinder", "plane"):
+            if len(left) < min_points:
+                return surfaces
+            pts, nrm = points[left], normals[left]
+            robust = (robust_cylinder_fit(pts, nrm, rng, radius_range_m) if kind == "cylinder"
+                      else robust_plane_fit(pts, nrm, rng))
+            if robust is not None and robust[1].sum() >= min_points:
+                surfaces.append((kind, robust[0], pts[robust[1]], nrm[robust[1]]))
+                left = left[~robust[1]]
+                found = True
+        if not found:
+            break
+    return surfaces
+
+
 def generate_hypotheses(
     points: np.ndarray,
     normals: np.ndarray,
@@ -229,10 +291,7 @@ def generate_hypotheses(
                 and 0.5 * radius_range[0] <= fit.radius_m <= 2.0 * radius_range[1]):
             surfaces.append(("cylinder", fit, pts, nrm))
         if not surfaces:
-            for kind, robust in (("cylinder", robust_cylinder_fit(pts, nrm, rng, radius_range)),
-                                 ("plane", robust_plane_fit(pts, nrm, rng))):
-                if robust is not None and robust[1].sum() >= params.segment_min_points:
-                    surfaces.append((kind, robust[0], pts[robust[1]], nrm[robust[1]]))
+            surfaces = mixed_segment_surfaces(pts, nrm, rng, radius_range, params.segment_min_points)
         for kind, sfit, spts, snrm in surfaces:
             rect = face_rectangle(spts, sfit) if kind == "plane" else None
             for model in catalogue:

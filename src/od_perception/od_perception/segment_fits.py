@@ -11,7 +11,9 @@
   random point triples of those points (radius within the catalogue's range) are scored by points
   within 2 mm of the circle whose normals point radially outwards (30 degrees); the inliers'
   longest run along the axis without a 1 cm gap is kept. Plane: 3-point RANSAC, 1.5 mm distance and
-  25-degree normal agreement. The random generator is passed in (seeded).
+  25-degree normal agreement; along both in-plane principal directions of the inliers, runs
+  (without a 1 cm gap) holding under 10 % of them are dropped (a can's side touching the plane
+  along a line would stretch the face). The random generator is passed in (seeded).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+_MIN_RUN_SHARE = 0.1  # a plane's gap-separated run of inliers smaller than this share is dropped
 
 
 @dataclass(frozen=True)
@@ -139,6 +143,22 @@ def _longest_run(t: np.ndarray, mask: np.ndarray, gap_m: float) -> np.ndarray:
     return out
 
 
+def _substantial_runs(t: np.ndarray, mask: np.ndarray, gap_m: float, min_share: float) -> np.ndarray:
+    """Mask of the masked values of ``t`` in runs without a gap wider than ``gap_m`` that hold at
+    least ``min_share`` of the masked values (the largest run always stays)."""
+    idx = np.flatnonzero(mask)
+    order = idx[np.argsort(t[idx])]
+    breaks = np.flatnonzero(np.diff(t[order]) > gap_m)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(order)]])
+    sizes = ends - starts
+    out = np.zeros(len(t), dtype=bool)
+    for a, b, n in zip(starts, ends, sizes, strict=True):
+        if n >= min_share * len(order) or n == sizes.max():
+            out[order[a:b]] = True
+    return out
+
+
 def _circumcircles(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres (K, 2) and radii (K,) of the circles through 2D point triples (inf when collinear)."""
     d = 2.0 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
@@ -171,6 +191,15 @@ def robust_plane_fit(
     inlier_sets = (dist < tolerance_m) & agree
     b = int(np.argmax(inlier_sets.sum(axis=0)))
     inliers = inlier_sets[:, b]
+    if inliers.sum() < 10:
+        return None
+    # A plane through a face also touches the side of a can standing on or beside it along a line:
+    # those few points would stretch the face's rectangle. Along both in-plane principal directions
+    # of the inliers, gap-free runs holding under _MIN_RUN_SHARE of them are dropped.
+    centred = points[inliers] - points[inliers].mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    for direction in vt[:2]:
+        inliers &= _substantial_runs(points @ direction, inliers, gap_m=0.01, min_share=_MIN_RUN_SHARE)
     if inliers.sum() < 10:
         return None
     return fit_segment(points[inliers], normals[inliers]), inliers

@@ -16,6 +16,12 @@
   Each of the three unused models with the best guesses near it goes first in turn, the best
   second guess given it follows (in the context of the others); the best pair replaces it when
   their scores sum to more than its own.
+- ``revise_substitutions``: each accepted object is compared, in the context of all the others,
+  with the best acceptable guess of the unused models near it; the better one stays. Greedy
+  order can accept a model for an object before the right model's guesses are visited with the
+  claims as they end up (the long box for a cube whose far side is hidden, the short can for
+  the thicker can under a cube), and no other revision compares an accepted object with a model
+  nobody took.
 """
 
 from __future__ import annotations
@@ -188,3 +194,35 @@ def revise_splits(points: np.ndarray, scorer: HypothesisScorer) -> int:
             i += 1
         scorer.recompute_claims()
     return split
+
+
+def revise_substitutions(scorer: HypothesisScorer) -> int:
+    """Replace an accepted object by an unused model's guess that explains its place better.
+
+    For each accepted object X (centre c, half diagonal r): with every other accepted object's
+    claims and volume in place, X's own score is recomputed, and when the best ranking score of
+    the unused models' guesses within r + 2 cm of c reaches ``_SWAP_RATIO`` of it (a cheap bound,
+    no ICP), those guesses are selected among (object_selection.best_this_round); the best one
+    replaces X when it scores higher. Returns how many objects were replaced.
+    """
+    replaced = 0
+    for i in range(len(scorer.accepted)):
+        current = scorer.accepted[i]
+        unused = [n for n in scorer.candidates if n not in {s.name for s in scorer.accepted}]
+        if not unused:
+            break
+        centre = current.world_from_object[:3, 3]
+        reach = float(np.linalg.norm(scorer.models[current.name].model.half_extents)) + 0.02
+        others = scorer.accepted[:i] + scorer.accepted[i + 1:]
+        scorer.accepted = list(others)
+        scorer.recompute_claims()
+        own = scorer.evaluate(current.name, current.world_from_object)
+        keep = current
+        if max(_best_rank_near(scorer, n, centre, reach) for n in unused) >= _SWAP_RATIO * own.score:
+            best = _best_near(scorer, unused, centre, reach)
+            if best is not None and best.evaluation.score > own.score:
+                keep = best
+                replaced += 1
+        scorer.accepted = others[:i] + [keep] + others[i:]
+        scorer.recompute_claims()
+    return replaced
