@@ -141,3 +141,49 @@ def test_perception_reports_an_object_outside_the_catalogue_as_its_fitted_primit
     true_centre = truth.get("unknown-t5-cylinder-80x110mm-250g").pose[:3]
     assert np.linalg.norm(by_kind[True].pose[:3] - true_centre) < 0.005
     assert by_kind[True].id == 0 and not result.unknown
+
+
+def _visible(catalogue, placements):
+    """Camera-facing model samples and normals of catalogue objects at (name, 4x4) placements."""
+    from od_grasp_planner.object_catalogue import Catalogue
+    from od_perception.object_models import model_clouds
+
+    clouds = model_clouds(Catalogue([catalogue.get(name) for name, _ in placements]))
+    camera = np.array([0.25, 0.0, 0.85])
+    parts = [clouds[name].visible_samples(pose, camera) for name, pose in placements]
+    pts, nrm = np.vstack([p for p, _ in parts]), np.vstack([n for _, n in parts])
+    keep = pts[:, 2] > 0.026  # the table's margin is cut away
+    return pts[keep], nrm[keep]
+
+
+def test_a_pile_of_catalogue_objects_is_not_fitted_as_one_primitive(catalogue):
+    from od_grasp_planner.transforms import make_transform
+    from od_perception.cloud_preprocessing import TablePlane
+    from od_perception.primitive_fitting import PrimitiveFit, PrimitiveFitParams, fit_primitive
+    from od_perception.unknown_objects import _fit_one_object, has_ledge
+
+    table = TablePlane(np.array([0.0, 0.0, 1.0]), -0.02, 0)
+    params = PrimitiveFitParams()
+    # The cube on the thin can: one 60 x 60 x 195 mm box to fit_primitive, but the can's side lies
+    # 7-19 mm inside that box's faces.
+    tower = [("weiquan", make_transform(translation=np.array([0.65, 0.0, 0.02 + 0.0675]))),
+             ("mofang", make_transform(translation=np.array([0.65, 0.0, 0.02 + 0.135 + 0.03])))]
+    pts, nrm = _visible(catalogue, tower)
+    fused = fit_primitive(pts, table.normal, table.offset, params)
+    assert fused is not None and fused.shape == "box" and fused.size_mm[-1] > 180
+    assert _fit_one_object(pts, nrm, table, params, catalogue, 0.004) is None
+    # A can standing on the lying long box, as one 46 x 195 mm cylinder from the table up: the box's
+    # top beside the can faces up 6 cm above the table, far below the top; the can alone has no ledge.
+    as_one = PrimitiveFit("cylinder", (46, 195), np.array([0.65, 0.04, 0.02 + 0.0975, 0, 0, 0, 1.0]), 0.0, 0.0, 0)
+    on_box = [("dingshuji", make_transform(translation=np.array([0.65, 0.0, 0.02 + 0.03]))),
+              ("weiquan", make_transform(translation=np.array([0.65, 0.04, 0.02 + 0.06 + 0.0675])))]
+    pts, nrm = _visible(catalogue, on_box)
+    assert has_ledge(pts, nrm, as_one, table)
+    can = PrimitiveFit("cylinder", (46, 135), np.array([0.65, 0.04, 0.02 + 0.0675, 0, 0, 0, 1.0]), 0.0, 0.0, 0)
+    pts, nrm = _visible(catalogue, on_box[1:])
+    assert not has_ledge(pts, nrm, can, table)
+    # One object outside the catalogue is still fitted.
+    single = "unknown-t1-box-45x45x100mm-80g"
+    pts, nrm = _visible(catalogue, [(single, make_transform(translation=np.array([0.65, 0.0, 0.02 + 0.05])))])
+    kept = _fit_one_object(pts, nrm, table, params, catalogue, 0.004)
+    assert kept is not None and kept.shape == "box" and not has_ledge(pts, nrm, kept, table)

@@ -221,7 +221,7 @@ def estimate_objects(
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)
-    fits, boxes = fit_unknown(objects, scorer, table, params, catalogue)  # may withdraw merged objects
+    fits, boxes = fit_unknown(objects, normals, scorer, table, params, catalogue)  # may withdraw merged objects
     selected: list[Selected] = scorer.accepted
     for sel in selected:
         model = catalogue.get(sel.name)
