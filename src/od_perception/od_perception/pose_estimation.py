@@ -21,7 +21,8 @@ points (N, 3), world frame, metres
  -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> each fitted as an
     upright box or cylinder (primitive_fitting, with ``unknown_fit_primitives``) and reported as an
     object with a primitive name (``unknown-p<k>-box-<x>x<y>x<z>mm``, id 0: the planner grasps it);
-    a cluster the fit refuses (irregular, too flat, too wide for the gripper) -> an unknown box;
+    a cluster the fit refuses (irregular, too flat, too wide for the gripper, a pile: a ledge below its
+    top or its points off the fitted surface) -> an unknown box;
     a catalogue object that is part of a larger unknown one is replaced by its fit (unknown_objects)
  -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
 
