@@ -43,3 +43,20 @@ def test_an_accepted_short_can_gives_way_to_the_unused_can_that_explains_its_pla
     assert np.linalg.norm(sel.world_from_object[:3, 3] - truth[:3, 3]) < 0.003
     # The right object stays: nothing unused explains it better.
     assert revise_substitutions(scorer) == 0 and scorer.accepted[0].name == "binggan"
+
+
+def test_a_near_duplicate_pose_that_scores_better_wins():
+    from od_perception.object_selection import best_this_round
+
+    truth = make_transform(translation=np.array([0.64, -0.03, TABLE_TOP_Z + 0.103]))  # leshi standing
+    scorer = _scorer(Scene([SceneObject("leshi", matrix_to_pose(truth))]))
+    shifted = truth.copy()
+    shifted[2, 3] += 0.0025  # within the 3 mm at which two refined poses count as one
+    candidates = []
+    for pose, rank in ((shifted, 2e3), (truth, 1e3)):  # the shifted one is visited first
+        c = _Candidate(Hypothesis("leshi", pose, 0), rank, np.zeros(0, int))
+        c.refined, c.source, c.source_claims = pose, np.zeros(0, int), 0  # refinement cached: no ICP
+        candidates.append(c)
+    assert scorer.evaluate("leshi", truth).score > scorer.evaluate("leshi", shifted).score
+    ev, name, pose = best_this_round(scorer, {"leshi": candidates}, lazy=False)
+    assert name == "leshi" and np.allclose(pose, truth)

@@ -366,11 +366,13 @@ def _visit(scorer: HypothesisScorer, name: str, c: _Candidate) -> _Visit:
 
 
 def best_this_round(
-    scorer: HypothesisScorer, by_model: dict[str, list[_Candidate]]
+    scorer: HypothesisScorer, by_model: dict[str, list[_Candidate]], per_model: int | None = None,
+    lazy: bool = True,
 ) -> tuple[Evaluation, str, np.ndarray] | None:
     """Refine guesses in order of their ranking score (points claimed so far discounted), at most
-    ``hypotheses_per_model`` distinct refined poses per model, until the ranking score falls below
-    ``_LAZY_RATIO`` times the best acceptable refined score; that best one is returned.
+    ``per_model`` (default ``hypotheses_per_model``) distinct refined poses per model, until the
+    ranking score falls below ``_LAZY_RATIO`` times the best acceptable refined score (with ``lazy``;
+    otherwise until it falls below ``min_inliers``); that best one is returned.
 
     The next ``worker_threads`` candidates that the visit may reach are computed at once on threads
     (parallel_work; pure, the round changes no state they read) and then taken in ranking order
@@ -378,6 +380,7 @@ def best_this_round(
     (its refinement not cached), so the result does not depend on the number of threads.
     """
     p = scorer.params
+    limit = per_model or p.hypotheses_per_model
     pool = []
     for name, candidates in by_model.items():
         for c in candidates:
@@ -389,11 +392,10 @@ def best_this_round(
     best: tuple[Evaluation, str, np.ndarray] | None = None
 
     def stops(estimate: float) -> bool:
-        return estimate < p.min_inliers or (best is not None and estimate < _LAZY_RATIO * best[0].score)
+        return estimate < p.min_inliers or (lazy and best is not None and estimate < _LAZY_RATIO * best[0].score)
 
     def skipped(name: str) -> bool:
-        return (len(seen[name]) >= p.hypotheses_per_model
-                or attempts[name] >= _MAX_ATTEMPTS_PER_K * p.hypotheses_per_model)
+        return len(seen[name]) >= limit or attempts[name] >= _MAX_ATTEMPTS_PER_K * limit
 
     i = 0
     while i < len(pool):
@@ -421,9 +423,11 @@ def best_this_round(
                 c.refined, c.source = v.refined, v.source
                 c.source_claims = int(scorer.claimed[c.source].sum())
             pose = v.refined
-            if _is_duplicate(scorer.models[name].model, pose, seen[name]):
-                continue
-            seen[name].append(pose)
+            # A pose within 3 mm and 3 degrees of one seen is not a new distinct pose (it does not
+            # count towards per_model), but its score still competes: 2.5 mm along a can's axis can
+            # move both its caps onto the seen ends.
+            if not _is_duplicate(scorer.models[name].model, pose, seen[name]):
+                seen[name].append(pose)
             ev = v.evaluation
             # ICP can slide a partly seen object into a neighbour's points: keep the guess if it scores better.
             if v.initial.score > ev.score:

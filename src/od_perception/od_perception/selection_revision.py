@@ -38,6 +38,7 @@ _CONFLICT_RATIO = 0.9
 _SWAP_RATIO = 0.8  # swapped guesses must rank at least this share of the pair's score to be tried
 _SPLIT_NEAR_M = 0.02  # unexplained points this close to an accepted object's surface make it a split suspect
 _SPLIT_FIRSTS = 3  # models whose best nearby guess is tried as the first of a split
+_SUBSTITUTE_POSES_PER_MODEL = 4  # refined poses per unused model a substitution looks at
 
 
 def revise_conflicts(scorer: HypothesisScorer) -> int:
@@ -88,12 +89,14 @@ def _best_rank_near(scorer: HypothesisScorer, name: str, centre: np.ndarray, rad
     return max(scores, default=-np.inf)
 
 
-def _best_near(scorer: HypothesisScorer, names: list[str], centre: np.ndarray, radius_m: float) -> Selected | None:
-    """The best acceptable guess among models ``names`` whose initial centre is within ``radius_m``."""
+def _best_near(scorer: HypothesisScorer, names: list[str], centre: np.ndarray, radius_m: float,
+               per_model: int | None = None, lazy: bool = True) -> Selected | None:
+    """The best acceptable guess among models ``names`` whose initial centre is within ``radius_m``
+    (best_this_round's ``per_model`` and ``lazy``)."""
     pool = {n: [c for c in scorer.candidates.get(n, [])
                 if np.linalg.norm(c.hypothesis.world_from_object[:3, 3] - centre) <= radius_m] for n in names}
     pool = {n: c for n, c in pool.items() if c}
-    best = best_this_round(scorer, pool) if pool else None
+    best = best_this_round(scorer, pool, per_model, lazy) if pool else None
     return Selected(best[1], best[2], best[0]) if best is not None else None
 
 
@@ -202,8 +205,11 @@ def revise_substitutions(scorer: HypothesisScorer) -> int:
     For each accepted object X (centre c, half diagonal r): with every other accepted object's
     claims and volume in place, X's own score is recomputed, and when the best ranking score of
     the unused models' guesses within r + 2 cm of c reaches ``_SWAP_RATIO`` of it (a cheap bound,
-    no ICP), those guesses are selected among (object_selection.best_this_round); the best one
-    replaces X when it scores higher. Returns how many objects were replaced.
+    no ICP), those guesses are selected among (object_selection.best_this_round, up to
+    ``_SUBSTITUTE_POSES_PER_MODEL`` refined poses per model and without the lazy stop: a guess
+    ranked low can refine to the best score, and a second look can afford more than the first
+    round); the best one replaces X when it scores higher.
+    Returns how many objects were replaced.
     """
     replaced = 0
     for i in range(len(scorer.accepted)):
@@ -219,7 +225,7 @@ def revise_substitutions(scorer: HypothesisScorer) -> int:
         own = scorer.evaluate(current.name, current.world_from_object)
         keep = current
         if max(_best_rank_near(scorer, n, centre, reach) for n in unused) >= _SWAP_RATIO * own.score:
-            best = _best_near(scorer, unused, centre, reach)
+            best = _best_near(scorer, unused, centre, reach, _SUBSTITUTE_POSES_PER_MODEL, lazy=False)
             if best is not None and best.evaluation.score > own.score:
                 keep = best
                 replaced += 1
