@@ -229,30 +229,30 @@ def mixed_segment_surfaces(
 ) -> list[tuple[str, SegmentFit, np.ndarray, np.ndarray]]:
     """Surfaces of a segment that is neither one plane nor one can side (sequential RANSAC).
 
-    Each round fits a RANSAC can side, then a RANSAC plane (segment_fits), each to the points no
-    earlier fit explained; a fit with at least ``min_points`` inliers is kept as a surface (kind,
-    fit, points, normals) and its inliers removed (so a plane never takes the strip of a can side
-    tangent to it); at most ``rounds`` rounds, fewer when fewer than ``min_points`` points are left
-    or a round finds nothing. Region growing joins the sides of a
-    coaxial stack of cans of different radii, or a box face with the can on it: one RANSAC fit
-    explains one of them, the next round the other.
+    Each round fits a RANSAC can side and a RANSAC plane (segment_fits) to the points no earlier
+    round explained; a fit with at least ``min_points`` inliers is kept as a surface (kind, fit,
+    points, normals), and the inliers of both leave the next round; at most ``rounds`` rounds,
+    fewer when fewer than ``min_points`` points are left or a round finds nothing. (Fitting the
+    plane only to what the can side left, in the same round, lost a leaning leshi: the can side
+    took part of its points and the plane's guesses on the rest gave wangwang a better place.)
+    Region growing joins the sides of a coaxial stack of cans of different radii, or a box face
+    with the can on it: one RANSAC fit explains one of them, the next round the other.
     """
     surfaces: list[tuple[str, SegmentFit, np.ndarray, np.ndarray]] = []
     left = np.arange(len(points))
     for _ in range(rounds):
-        found = False
-        for kind in ("cylinder", "plane"):
-            if len(left) < min_points:
-                return surfaces
-            pts, nrm = points[left], normals[left]
-            robust = (robust_cylinder_fit(pts, nrm, rng, radius_range_m) if kind == "cylinder"
-                      else robust_plane_fit(pts, nrm, rng))
+        if len(left) < min_points:
+            break
+        pts, nrm = points[left], normals[left]
+        used = np.zeros(len(left), dtype=bool)
+        for kind, robust in (("cylinder", robust_cylinder_fit(pts, nrm, rng, radius_range_m)),
+                             ("plane", robust_plane_fit(pts, nrm, rng))):
             if robust is not None and robust[1].sum() >= min_points:
                 surfaces.append((kind, robust[0], pts[robust[1]], nrm[robust[1]]))
-                left = left[~robust[1]]
-                found = True
-        if not found:
+                used |= robust[1]
+        if not used.any():
             break
+        left = left[~used]
     return surfaces
 
 
