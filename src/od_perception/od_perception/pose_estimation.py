@@ -13,15 +13,16 @@ points (N, 3), world frame, metres
     several models in turn
  -> each accepted object is re-scored against all the others; one that conflicts with later ones
     is selected again among its own and the unused models' guesses, pairs of cans of nearly
-    equal radius get a model swap check, and an object next to unexplained points a split check
-    (selection_revision)
+    equal radius get a model swap check, an object next to unexplained points a split check, and
+    every object a comparison with the unused models' guesses near it (selection_revision)
  -> what is left unexplained is segmented again (surfaces merged with an accepted object's come
     apart), up to twice; optionally (global_registration_fallback) FPFH + RANSAC registration of
     the unused models to each leftover cluster (residual_explanation)
  -> still unexplained points: DBSCAN clusters of at least unknown_min_points -> each fitted as an
     upright box or cylinder (primitive_fitting, with ``unknown_fit_primitives``) and reported as an
     object with a primitive name (``unknown-p<k>-box-<x>x<y>x<z>mm``, id 0: the planner grasps it);
-    a cluster the fit refuses (irregular, too flat, too wide for the gripper) -> an unknown box;
+    a cluster the fit refuses (irregular, too flat, too wide for the gripper, a pile: a ledge below its
+    top or its points off the fitted surface) -> an unknown box;
     a catalogue object that is part of a larger unknown one is replaced by its fit (unknown_objects)
  -> poses canonicalised modulo symmetry (symmetry.canonical_transform).
 
@@ -65,7 +66,12 @@ from od_perception.parallel_work import ordered_map
 from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import generate_hypotheses
 from od_perception.residual_explanation import explain_residual, register_leftover_clusters
-from od_perception.selection_revision import revise_conflicts, revise_confusable_pairs, revise_splits
+from od_perception.selection_revision import (
+    revise_conflicts,
+    revise_confusable_pairs,
+    revise_splits,
+    revise_substitutions,
+)
 from od_perception.symmetry import canonical_transform
 from od_perception.unknown_objects import fit_unknown
 from od_perception.visibility import RangeImage
@@ -211,11 +217,12 @@ def estimate_objects(
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
             break
-    if revise_conflicts(scorer) + revise_confusable_pairs(scorer) + revise_splits(objects, scorer):
+    if (revise_conflicts(scorer) + revise_confusable_pairs(scorer) + revise_splits(objects, scorer)
+            + revise_substitutions(scorer)):
         explain_residual(objects, normals, scorer, catalogue, seed)
     if params.global_registration_fallback:
         register_leftover_clusters(objects, normals, scorer, catalogue)
-    fits, boxes = fit_unknown(objects, scorer, table, params, catalogue)  # may withdraw merged objects
+    fits, boxes = fit_unknown(objects, normals, scorer, table, params, catalogue)  # may withdraw merged objects
     selected: list[Selected] = scorer.accepted
     for sel in selected:
         model = catalogue.get(sel.name)
