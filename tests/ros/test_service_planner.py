@@ -2,6 +2,7 @@
 again and answered; a request lost to a death is not resent; built from stand-ins for the
 client, the watch and the node."""
 
+import time
 from types import SimpleNamespace
 
 import pytest
@@ -27,6 +28,17 @@ class Future:
 
     def result(self):
         return self.answer
+
+
+class LateFuture(Future):
+    """Answered ``after_s`` seconds after it was made."""
+
+    def __init__(self, after_s: float):
+        super().__init__(PlanMotion.Response(error_code=0, message="planned late"))
+        self.at = time.monotonic() + after_s
+
+    def done(self) -> bool:
+        return time.monotonic() >= self.at
 
 
 class Client:
@@ -118,10 +130,38 @@ def test_a_silent_server_that_never_answered_us_gets_the_request_again(monkeypat
     planner = ServicePlanner(node, timeout_s=5.0, watch=Watch(None, pid="200"))
     client = Client(answered_at=2)
     assert planner._call(client, SERVICE, PlanMotion.Request()).message == "planned"
-    assert len(client.sent) == 2 and planner.resends == 1 and "no answer in 0 s" in node.warnings[0]
+    assert len(client.sent) == 2 and planner.resends == 1 and "no answer in 0.3 s" in node.warnings[0]
     # The same server answered before: its silence is planning, not a lost request.
     quiet = Client(answered_at=0)
     planner.timeout_s = 0.5
     with pytest.raises(PlannerUnavailable, match="did not answer"):
         planner._call(quiet, SERVICE, PlanMotion.Request())
     assert len(quiet.sent) == 1
+
+
+def test_a_slow_first_answer_is_taken_after_the_request_was_sent_again(monkeypatch):
+    """A restarted planner's first plan can outlast the silence (a loaded machine): the request is
+    sent again, and the first copy's answer is the answer. It used to be dropped, the copy planned
+    after it, and past 3 silences the request was called lost although the planner was planning."""
+    monkeypatch.setattr(service_planner, "FIRST_ANSWER_SILENCE_S", 0.1)
+    node = Node()
+    planner = ServicePlanner(node, timeout_s=5.0, watch=Watch(None, pid="300"))
+    client = Client(answered_at=0)
+    first = LateFuture(0.5)  # answered after the second send (0.1 s) and before the third (0.3 s)
+    client.call_async = lambda request: client.sent.append(request) or (first if len(client.sent) == 1 else Future())
+    t0 = time.monotonic()
+    assert planner._call(client, SERVICE, PlanMotion.Request()).message == "planned late"
+    assert time.monotonic() - t0 < 2.0 and len(client.sent) >= 2 and planner.resends == len(client.sent) - 1
+    assert first not in client.removed and len(client.removed) == len(client.sent) - 1  # unanswered copies dropped
+
+
+def test_the_last_copy_waits_for_the_deadline_not_for_a_silence(monkeypatch):
+    """Silence from a new server sends the request again at most MAX_SENDS times in all; the last
+    copy is not called lost after a silence: it waits for its deadline like any request."""
+    monkeypatch.setattr(service_planner, "FIRST_ANSWER_SILENCE_S", 0.05)
+    planner = ServicePlanner(Node(), timeout_s=1.0, watch=Watch(None, pid="400"))
+    client = Client(answered_at=0)
+    t0 = time.monotonic()
+    with pytest.raises(PlannerUnavailable, match="did not answer within 1 s"):
+        planner._call(client, SERVICE, PlanMotion.Request())
+    assert len(client.sent) == MAX_SENDS == len(client.removed) and time.monotonic() - t0 > 1.0

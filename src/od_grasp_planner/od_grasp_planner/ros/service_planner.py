@@ -63,42 +63,54 @@ class ServicePlanner:
             raise PlannerUnavailable(f"planning service {service} is not available (is planner_node running?)")
         request.deadline = deadline_to_msg(self.node.get_clock(), self.timeout_s)
         give_up = time.monotonic() + self.timeout_s + ANSWER_GRACE_S
-        for sends in range(1, MAX_SENDS + 1):
-            sent = self.watch.sent(service) if self.watch is not None else None
-            pid = getattr(sent, "pid", None)
-            # A server that has not answered us since it started (a restart) may not have matched our
-            # request writer yet although the graph shows it: the request can vanish without any sign.
-            silence_s = FIRST_ANSWER_SILENCE_S * 2 ** (sends - 1) if pid is not None and pid != self._answered_pid \
-                else None
-            future = client.call_async(request)
-            loss = self._wait(future, sent, give_up, silence_s)
-            if future.done():
-                self._answered_pid = pid
-                break
-            client.remove_pending_request(future)
-            if loss is None:
-                raise PlannerUnavailable(f"planning service {service} did not answer within {self.timeout_s:.0f} s")
-            if not loss.resend or sends == MAX_SENDS:
-                raise PlannerUnavailable(f"{loss.why}: the {service} request is lost")
-            self.resends += 1
-            self.node.get_logger().warning(f"{loss.why}: sending the {service} request again")
-        response = future.result()
+        futures: list = []  # every copy sent: the first answer of any is the answer (the copies are the same request)
+        try:
+            for sends in range(1, MAX_SENDS + 1):
+                sent = self.watch.sent(service) if self.watch is not None else None
+                pid = getattr(sent, "pid", None)
+                # A server that has not answered us since it started (a restart) may not have matched our
+                # request writer yet although the graph shows it: the request can vanish without any sign.
+                # The last copy waits for the deadline: a slow first plan is not a lost request.
+                silent = pid is not None and pid != self._answered_pid and sends < MAX_SENDS
+                silence_s = FIRST_ANSWER_SILENCE_S * 2 ** (sends - 1) if silent else None
+                futures.append(client.call_async(request))
+                loss = self._wait(futures, sent, give_up, silence_s)
+                answered = next((f for f in futures if f.done()), None)
+                if answered is not None:
+                    self._answered_pid = pid
+                    break
+                if loss is None:
+                    raise PlannerUnavailable(f"planning service {service} did not answer within "
+                                             f"{self.timeout_s:.0f} s")
+                if not loss.resend or sends == MAX_SENDS:
+                    raise PlannerUnavailable(f"{loss.why}: the {service} request is lost")
+                self.resends += 1
+                self.node.get_logger().warning(f"{loss.why}: sending the {service} request again")
+        finally:
+            for future in futures:
+                if not future.done():
+                    client.remove_pending_request(future)
+        response = answered.result()
         if response.error_code == ErrorCode.DEADLINE_PASSED:
             raise PlanDeadlinePassed(f"{service}: {response.message} (deadline {self.timeout_s:.0f} s)")
         return response
 
-    def _wait(self, future, sent, give_up: float, silence_s: float | None = None):
-        """Wait for ``future`` until ``give_up`` (monotonic s); the watch's Loss if it saw one first, or
-        a resend Loss after ``silence_s`` without an answer (None: no such limit)."""
+    def _wait(self, futures: list, sent, give_up: float, silence_s: float | None = None):
+        """Wait until one of ``futures`` is done or ``give_up`` (monotonic s); the watch's Loss if it saw
+        one first, or a resend Loss after ``silence_s`` without an answer (None: no such limit)."""
+
+        def done() -> bool:
+            return any(f.done() for f in futures)
+
         start = next_look = time.monotonic()
-        while not future.done() and time.monotonic() < give_up:
+        while not done() and time.monotonic() < give_up:
             time.sleep(0.001)
-            if sent is not None and time.monotonic() > next_look + 0.2 and not future.done():
+            if sent is not None and time.monotonic() > next_look + 0.2 and not done():
                 next_look = time.monotonic()
                 if loss := self.watch.lost(sent):  # issue 13: a dead planner never answers; do not wait it out
                     return loss
                 if silence_s is not None and next_look - start > silence_s:
-                    return Loss(f"no answer in {silence_s:.0f} s from the {sent.service} server started since "
+                    return Loss(f"no answer in {silence_s:g} s from the {sent.service} server started since "
                                 "our last answer", resend=True)
         return None
 
