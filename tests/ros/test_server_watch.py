@@ -84,3 +84,18 @@ def test_writers_unknown_at_the_send_are_no_sign():
     sent = watch.sent(SERVICE)
     node.writers = [b"first"]  # discovered after the send: not a restart
     assert watch.lost(sent) is None
+
+
+def test_a_dead_servers_writer_leaving_while_the_supervisor_reports_the_same_pid_is_a_resend():
+    """The request went out after a restart while only the dead server's writer was known; that
+    writer's lease then expires. The supervisor's pid is the send's (the new server runs): the
+    request may have gone to nobody, so it is sent again rather than the goal ended."""
+    node = GraphStandIn()
+    watch = ServerWatch(node, "planner_node")
+    _say(node, pid=200, restarts=1)
+    sent = watch.sent(SERVICE)  # only the dead server's writer is known
+    node.writers = [b"new"]  # the dead one left and the new one appeared between two looks
+    loss = watch.lost(sent)
+    assert loss is not None and loss.resend and "pid 200" in loss.why, loss
+    node.writers = []
+    assert watch.lost(sent).resend

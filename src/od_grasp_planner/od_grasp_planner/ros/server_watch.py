@@ -15,7 +15,9 @@ A new reply writer while the supervisor's pid is the one of the send means the r
 after a restart, to a server the caller had not fully discovered yet (the dead one's endpoints
 linger, so ``service_is_ready`` said yes): such a request may never arrive, and the caller sends
 it again (``Loss.resend``). Planning requests are pure functions of their fields, so a second
-copy is harmless. Without a supervisor a new writer is treated the same way.
+copy is harmless. Without a supervisor a new writer is treated the same way. So is, with a
+supervisor whose pid is still the send's, the only writer known at the send leaving the graph
+(its lease expired: it was the dead server's; the new one may not have been seen at the send).
 
 Without any sign the caller's own deadline still ends the wait.
 """
@@ -105,7 +107,12 @@ class ServerWatch:
             return None
         writers = self._writers(sent.service)
         if not (sent.writers & writers):
-            return Loss(f"the server of {sent.service} left the graph ({self.node_name} died?)")
+            if sent.pid is None:
+                return Loss(f"the server of {sent.service} left the graph ({self.node_name} died?)")
+            # The supervisor says the send's process still runs: what left was a dead server's lingering
+            # endpoint, the only one known at the send, so the request may have gone to nobody.
+            return Loss(f"the {sent.service} server known at the send left the graph while {self.node_name} "
+                        f"runs (pid {sent.pid}): a dead server's endpoint", resend=True)
         if writers - sent.writers:
             return Loss(f"a new server of {sent.service} appeared ({self.node_name} restarted?)", resend=True)
         return None
