@@ -34,21 +34,34 @@ def ros_environment(domain_id: int | None = None, base: dict[str, str] | None = 
 
 
 def _open_shm_files() -> set[str]:
-    """Paths under /dev/shm that some live process has open or mapped."""
+    """Paths under /dev/shm that some live process has open or mapped.
+
+    Each descriptor and each process's maps are read on their own: a descriptor closed between
+    the listing and its readlink (any process opening and closing files, such as a node starting
+    up) used to skip the whole process, maps included, so its live port looked unowned (2026-12-16:
+    a restarted planner_node's port segment and mutex were deleted and it never heard a request)."""
     in_use: set[str] = set()
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit():
             continue
         try:
-            for fd in (proc / "fd").iterdir():
+            fds = list((proc / "fd").iterdir())
+        except OSError:
+            fds = []
+        for fd in fds:
+            try:
                 target = os.readlink(fd)
-                if target.startswith("/dev/shm/"):
-                    in_use.add(target)
-            for line in (proc / "maps").read_text().splitlines():
-                if "/dev/shm/" in line:
-                    in_use.add(line[line.index("/dev/shm/") :].split(" (deleted)")[0])
+            except OSError:
+                continue
+            if target.startswith("/dev/shm/"):
+                in_use.add(target)
+        try:
+            maps = (proc / "maps").read_text()
         except (OSError, ValueError):
             continue
+        for line in maps.splitlines():
+            if "/dev/shm/" in line:
+                in_use.add(line[line.index("/dev/shm/") :].split(" (deleted)")[0])
     return in_use
 
 
@@ -71,7 +84,10 @@ def _semaphore_value(path: Path) -> int | None:
     return int.from_bytes(head, "little") if len(head) == 4 else None
 
 
-def stale_shm_files() -> list[Path]:
+MIN_SHM_AGE_S = 5.0  # a shared-memory object with a file younger than this is being created: never stale
+
+
+def stale_shm_files(min_age_s: float = MIN_SHM_AGE_S) -> list[Path]:
     """Fast DDS shared-memory files of objects whose owner is gone (what a killed process leaves).
 
     A port or segment is owned by the participant that holds its listener lock (``..._el``) open;
@@ -84,26 +100,41 @@ def stale_shm_files() -> list[Path]:
     - files of an object whose listener lock is held are kept, except a mutex left locked (count
       0) that no live process has open: its locker died in the few microseconds it holds it, and
       the port could never be opened again;
-    - of the other objects (a killed node's port), every file nobody has open or mapped goes.
+    - of the other objects (a killed node's port), every file nobody has open or mapped goes;
+    - an object with a file modified less than ``min_age_s`` ago is kept whole: a participant
+      creates its segment, mutex and lock one after the other, and in between the object looks
+      unowned. The files are listed before the live processes are scanned, so a file created
+      during the scan is not judged on a scan that predates it.
     """
+    now = time.time()
+    candidates, young = [], set()
+    for pattern in SHM_PATTERNS:
+        for path in SHM_DIR.glob(pattern):
+            try:
+                modified = path.stat().st_mtime
+            except OSError:
+                continue  # gone already
+            candidates.append(path)
+            if now - modified < min_age_s:
+                young.add(_shm_family(path.name))
     in_use = _open_shm_files()
     names = {Path(path).name for path in in_use}
     owned = {_shm_family(n) for n in names if n.endswith("_el")}
     stale = []
-    for pattern in SHM_PATTERNS:
-        for path in SHM_DIR.glob(pattern):
-            if str(path) in in_use:
-                continue
-            stuck = path.name.endswith("_mutex") and _semaphore_value(path) == 0
-            if _shm_family(path.name) not in owned or stuck:
-                stale.append(path)
+    for path in candidates:
+        family = _shm_family(path.name)
+        if str(path) in in_use or family in young:
+            continue
+        stuck = path.name.endswith("_mutex") and _semaphore_value(path) == 0
+        if family not in owned or stuck:
+            stale.append(path)
     return stale
 
 
-def remove_stale_shm_files() -> list[str]:
+def remove_stale_shm_files(min_age_s: float = MIN_SHM_AGE_S) -> list[str]:
     """Delete the files ``stale_shm_files`` names; return their names."""
     removed = []
-    for path in stale_shm_files():
+    for path in stale_shm_files(min_age_s):
         try:
             path.unlink()
             removed.append(path.name)
