@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from od_grasp_planner.ros.bringup import Bringup, load_system_config
+from od_grasp_planner.ros.bringup import Bringup, load_system_config, raise_keyboard_interrupt
 from od_grasp_planner.ros.demo import GraphClient, wait_future
 from od_grasp_planner.ros.graph_supervision import GraphSupervision
 from od_grasp_planner.ros.process_supervision import RUNNING, RestartPolicy, remove_stale_shm_files
@@ -299,17 +299,26 @@ def main(argv: list[str] | None = None) -> int:
     soak.start()
     memory = MemoryLog(args.warmup)
     lines = open(f"{args.out}.jsonl", "w") if args.out else None  # noqa: SIM115 - closed below
+    # Ctrl-C or SIGTERM ends the soak with a summary of the goals run (rclpy's own SIGINT handler
+    # swallowed Ctrl-C: a soak went on with its next goal).
+    signal.signal(signal.SIGINT, raise_keyboard_interrupt)
+    signal.signal(signal.SIGTERM, raise_keyboard_interrupt)
+    planned, goals, interrupted = goals, [], False
     try:
-        for goal in goals:
+        for goal in planned:
             soak.run_goal(goal)
+            goals.append(goal)
             soak.sample_memory(goal, memory)
             if lines:
                 lines.write(json.dumps(asdict(goal)) + "\n")
                 lines.flush()
-            print(f"goal {goal.index}/{len(goals)} {goal.kind:<12} {goal.method} {goal.objects} objects "
+            print(f"goal {goal.index}/{len(planned)} {goal.kind:<12} {goal.method} {goal.objects} objects "
                   f"(seed {goal.seed}): {goal.status} in {goal.wall_s:.1f} s, picked {goal.picked}, fallen "
                   f"{goal.fallen}: {goal.message}" + (f"; PROBLEMS: {goal.problems}" if goal.problems else ""),
                   flush=True)
+    except KeyboardInterrupt:
+        interrupted = True  # the goal under way has no result and is not counted
+        print(f"od-soak: interrupted after {len(goals)} goals; summarising them", flush=True)
     finally:
         if lines:
             lines.close()
@@ -319,14 +328,14 @@ def main(argv: list[str] | None = None) -> int:
     remove_stale_shm_files()
     leftovers = sorted(set(stale_shm_files()) - shm_before)
     summary = summarise(goals, memory, leftovers, time.monotonic() - t0)
-    summary["warmup_goals"] = args.warmup
+    summary["warmup_goals"], summary["interrupted"] = args.warmup, interrupted
     summary["goals_detail"] = [asdict(g) for g in goals] if args.out else None
     if args.out:
         with open(args.out, "w") as f:
             json.dump(summary, f, indent=1)
     summary.pop("goals_detail")
     print(json.dumps(summary, indent=1))
-    return 0 if summary["matching_ground_truth"] == len(goals) else 1
+    return 0 if summary["matching_ground_truth"] == len(planned) else 1
 
 
 if __name__ == "__main__":
