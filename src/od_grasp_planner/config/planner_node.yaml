@@ -17,3 +17,4 @@ planner_node:
     fall_predictor: ""            # 'package.module:Factory' of the FallPredictor; system.yaml names the simulator's
     publish_markers: true         # /od/markers after each plan
     max_marker_candidates: 300    # candidate arrows drawn at most
+    trim_heap_after_plan: true    # malloc_trim after each request: bounds the resident memory

@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from od_grasp_planner.configuration_planning import ConfigurationParams
 from od_grasp_planner.fall_prediction import load_fall_predictor
 from od_grasp_planner.fall_screening import FallScreen
+from od_grasp_planner.heap_trim import trim_heap
 from od_grasp_planner.outcomes import ErrorCode, InvalidInput
 from od_grasp_planner.pick_motions import plan_motion
 from od_grasp_planner.pipeline import METHODS, PlannerContext, PlannerParams, plan_table
@@ -73,6 +74,8 @@ PARAMS = (
               "catalogue; system.yaml names the simulator's); empty = none, picks are not screened",
               read_only=True),
     ParamSpec("publish_markers", True, "publish /od/markers after each plan"),
+    ParamSpec("trim_heap_after_plan", True, "hand the freed heap back to the system after each request (glibc "
+              "malloc_trim): bounds the resident memory"),
     ParamSpec("max_marker_candidates", 300, "candidate arrows drawn at most", (0, 10000)),
 )
 
@@ -181,6 +184,7 @@ class PlannerNode(Node):
                 planner = plan_sequence if request.whole_table else plan_table
                 plan = planner(scene, request.method, start_q, self.planner, excluded_grasps=excluded,
                                deadline=deadline)
+                self._trim()
         except ValueError as exc:  # InvalidInput carries its code; any other bad value is a bad request
             self.get_logger().warning(f"cannot plan: {exc}")
             return refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan: {exc}")
@@ -200,10 +204,17 @@ class PlannerNode(Node):
                 self._apply_params()
                 p = self.planner.params
                 result = plan_motion(motion, self.planner.collision_model, p.configuration, p.motion)
+                self._trim()
         except ValueError as exc:
             self.get_logger().warning(f"cannot plan the motion: {exc}")
             return refuse(response, getattr(exc, "code", ErrorCode.INVALID_REQUEST), f"cannot plan the motion: {exc}")
         return pc.motion_result_to_msg(result, response)
+
+    def _trim(self) -> None:
+        """issue 13: glibc keeps each executor thread's freed arena (the fall predictor's worlds): RSS rose
+        120 -> 232 MiB in 17 goals of a soak."""
+        if self.params.trim_heap_after_plan:
+            trim_heap()
 
     def close(self) -> None:
         self.publisher.close()

@@ -19,12 +19,12 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 
 from od_grasp_planner import robot_description as rd
+from od_grasp_planner.heap_trim import trim_heap
 from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.ros import msg_conversions as mc
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.qos import LATCHED
-from od_grasp_sim.heap_trim import trim_heap
 from od_grasp_sim.ros.goal_activity import GoalActivity
 from od_grasp_sim.ros.motion_servers import MotionServers
 from od_grasp_sim.ros.reset_service import ResetService

@@ -9,6 +9,12 @@ the rest faulting the pages in again; alternating runs, 199 -> 222 ms median). M
 cloud subscriber at 5 clouds/s over 40 resets (load 5-6): RSS 186-288 MiB untrimmed, 136-207 MiB
 trimmed after every capture, 144-331 MiB trimmed on a 5 s timer instead (the peaks come from the
 captures themselves). Fixing glibc's mmap threshold instead doubled the render's CPU time.
+
+planner_node trims after each request (``trim_heap_after_plan``): the fall predictor builds a
+pybullet world per prediction on the executor's threads, and one incarnation rose 120 -> 232 MiB
+in 17 goals of a soak (2026-12-16). Without ROS, 40 plans of random 1-2-object tables in one
+thread: 97 -> 108 MiB untrimmed, 95-96 MiB trimmed. (Here, in od_grasp_planner, so that both nodes
+can use it.)
 """
 
 from __future__ import annotations
