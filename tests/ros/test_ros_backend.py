@@ -156,3 +156,23 @@ def test_a_robot_node_lost_during_a_motion_ends_it_at_once(spun):
                 call()
     finally:
         server.destroy()
+
+
+def test_a_robot_node_lost_while_waiting_for_an_observation_ends_the_wait_at_once(spun):
+    """Soak 8, goal 138: sim_node killed while the executor waited for a fresh observation (perception
+    still working on the last cloud); the goal ended 4.5 s after the kill, when the wait returned,
+    where a kill during a motion ends within 0.5 s. The observation and joint-state waits now look
+    at ``lost`` too, instead of waiting out observe_s (15 s in the soak) for a world that is gone."""
+    import time
+
+    from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
+
+    backend = RosRobotBackend(spun("backend_waiting_for_objects"), "/test_backend/objects_never",
+                              timeouts=BackendTimeouts(observe_s=10.0))
+    spun.start()
+    died_at = time.monotonic() + 0.3
+    backend.lost = lambda: "sim_node is down (od-bringup: died)" if time.monotonic() > died_at else ""
+    t0 = time.monotonic()
+    with pytest.raises(RobotUnavailable, match="sim_node is down"):
+        backend.observe()
+    assert time.monotonic() - t0 < 3.0, f"the wait ended {time.monotonic() - t0:.1f} s after it began"

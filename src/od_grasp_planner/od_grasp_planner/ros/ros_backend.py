@@ -148,6 +148,7 @@ class RosRobotBackend:
                     age = time.monotonic() - self._joints[1]
                     raise RobotUnavailable(f"{JOINT_STATES} stopped: last message {age:.1f} s ago (did sim_node die?)")
                 self._cond.wait(min(remaining, 0.05))
+                self._check_lost()  # issue 13: the robot's node lost while we wait ends the wait at once
 
     def observe(self) -> Scene:
         """The first objects message stamped at or after the last motion's end, within observe_s."""
@@ -170,6 +171,7 @@ class RosRobotBackend:
                                            f"{self.timeouts.observe_s:.0f} s after the last motion ({last}; "
                                            f"is its publisher running?)")
                 self._cond.wait(min(remaining, 0.1))
+                self._check_lost()
 
     def observation_problem(self) -> str:
         """Why the source could not perceive the last observation ("" when it did, or none yet):
