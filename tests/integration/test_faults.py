@@ -295,9 +295,15 @@ def test_whole_table_plan_through_the_graph_and_busy_while_a_goal_runs(graph, cl
     finally:
         client.destroy()
     assert outcome.result.error_code in (ClearTable.Result.MAX_PICKS, ClearTable.Result.NONE), outcome.result.message
-    time.sleep(0.5)  # the goal's final status reaches the planner
-    again = _call(client_node, PlanClearTable, "/od/plan_clear_table",
-                  PlanClearTable.Request(method="od", whole_table=True))
+    # The goal's final status reaches the planner on the action's status topic some time after the
+    # result (0.5 s was assumed; a loaded CI can take longer): BUSY until then, served after.
+    deadline = time.monotonic() + 15.0
+    while True:
+        again = _call(client_node, PlanClearTable, "/od/plan_clear_table",
+                      PlanClearTable.Request(method="od", whole_table=True))
+        if again.error_code != PlanClearTable.Response.BUSY or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
     assert again.success and again.error_code == PlanClearTable.Response.NONE, again.message
 
 

@@ -19,10 +19,20 @@ def graph(tmp_path_factory, ros_domain_id):
     yield from start_graph(tmp_path_factory, ros_domain_id, "reliability_logs", FAULT_OVERRIDES)
 
 
-def _reset(client_node, graph, **fields):
+def _reset(client_node, graph, attempts: int = 3, **fields):
+    """A reset through a new client. The first request of a client created right after the graph came
+    up can vanish (make test, 2026-12-16: sim_node never saw it and the test waited 60 s; the next
+    test's request went through): a reset with no reply is sent again, up to ``attempts`` times.
+    A reset is idempotent (the same seed drops the same table), so a copy is harmless."""
     from od_grasp_planner.ros.demo import reset_scene
 
-    return reset_scene(SimpleNamespace(node=client_node), graph=graph, timeout_s=60.0, **fields)
+    for attempt in range(1, attempts + 1):
+        try:
+            return reset_scene(SimpleNamespace(node=client_node), graph=graph, timeout_s=20.0, **fields)
+        except RuntimeError as exc:
+            if "no reset_scene reply" not in str(exc) or attempt == attempts:
+                raise
+            print(f"reset {fields}: no reply in 20 s (attempt {attempt}); sending it again")
 
 
 @pytest.mark.parametrize("objects, seed, code", [
