@@ -49,3 +49,14 @@ def test_the_command_summarises_per_n_and_refuses_a_missing_directory(tmp_path, 
     out = capsys.readouterr().out
     assert "gr random-3-4 binggan: stands" in out and "| 3 | gr | 1 | 0 |" in out
     assert main([str(tmp_path), "--horizon-s", "0"]) == 2
+
+
+def test_a_malformed_runs_file_is_refused_naming_its_line(tmp_path, capsys):
+    (tmp_path / "runs.jsonl").write_text('{"scene": "random-3-4", "objects": 3, "generator": "zhao2021", '
+                                         '"method": "od", "fallen_names": []}\n{not json\n')
+    assert main([str(tmp_path)]) == 2
+    assert "runs.jsonl:2: not a run od-bench wrote" in capsys.readouterr().err
+    (tmp_path / "runs.jsonl").write_text('{"scene": "random-3-4", "objects": 3, "generator": "nope", '
+                                         '"method": "od", "fallen_names": ["leshi"]}\n')
+    assert main([str(tmp_path)]) == 2
+    assert "runs.jsonl:1:" in capsys.readouterr().err

@@ -86,11 +86,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     catalogue = load_catalogue()
     totals: Counter = Counter()
-    for line in runs_file.read_text().splitlines():
-        record = json.loads(line)
-        if record.get("method") not in args.methods:
-            continue
-        for fall in untouched_falls(record, catalogue, args.seed, args.horizon_s):
+    for number, line in enumerate(runs_file.read_text().splitlines(), start=1):
+        try:
+            record = json.loads(line)
+            if record.get("method") not in args.methods:
+                continue
+            falls = untouched_falls(record, catalogue, args.seed, args.horizon_s)
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:  # json, spec or scene file
+            print(f"{runs_file}:{number}: not a run od-bench wrote ({exc})", file=sys.stderr)
+            return 2
+        for fall in falls:
             when = "stands" if fall.untouched_at_s is None else f"falls untouched at {fall.untouched_at_s:.2f} s"
             print(f"{fall.method} {fall.scene} {fall.name}: {when}", flush=True)
             totals[(fall.objects, fall.method, "fallen")] += 1
