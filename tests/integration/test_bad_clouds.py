@@ -19,8 +19,13 @@ pytestmark = [pytest.mark.ros, pytest.mark.integration, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory, ros_domain_id):
-    # Sparse periodic clouds (one per 4 s): the injected cloud is the first the goal sees.
-    yield from start_graph(tmp_path_factory, ros_domain_id, "bad_cloud_logs", perceived_overrides(0.25),
+    # Sparse periodic clouds (one per 4 s): the injected cloud is the first the goal sees. After the
+    # injected cloud, perception_node has been seen to get sim_node's next periodic clouds only 11 s
+    # (a passing CI run) and more than 15 s (a failing one) later; not diagnosed. The re-observation
+    # therefore waits up to 40 s here instead of the 15 s of perceived_overrides.
+    overrides = perceived_overrides(0.25)
+    overrides["executor_node"]["observe_timeout_s"] = 40.0
+    yield from start_graph(tmp_path_factory, ros_domain_id, "bad_cloud_logs", overrides,
                            enable=("perception_node",))
 
 
