@@ -55,6 +55,8 @@ def test_player_publishes_in_order_with_recorded_qos_and_clock(tmp_path, client_
     assert done.wait(20.0), labels
     assert labels == ["s0", "s1", "s2"]
     assert stats.count == 3 and stats.bag_ns == [t0, t0 + 200_000_000, t0 + 400_000_000]
-    # Recorded intervals kept (0.2 s); a loose bound: timing figures come from play_benchmark, not tests.
-    assert all(abs(e) < 0.15 for e in stats.interval_errors_s())
+    # Recorded timing kept: no message leaves before its schedule (a player that ignored the 0.2 s
+    # intervals would be 0.2 and 0.4 s early). Lateness is not bounded here: it grows with the
+    # machine's load (CI: 0.15 s), and the timing figures come from play_benchmark, not tests.
+    assert all(e > -0.005 for e in stats.lateness_s()), stats.lateness_s()
     assert clocks and all(t0 <= c <= t0 + 400_000_000 for c in clocks)

@@ -32,6 +32,7 @@ class PlayStats:
     bag_ns: list[int] = field(default_factory=list)
     wall_s: list[float] = field(default_factory=list)
     rate: float = 1.0
+    start_s: float | None = None
 
     @property
     def count(self) -> int:
@@ -43,6 +44,17 @@ class PlayStats:
             return np.zeros(0)
         bag = np.diff(np.asarray(self.bag_ns, dtype=np.int64)) * 1e-9 / self.rate
         return np.diff(np.asarray(self.wall_s)) - bag
+
+    def lateness_s(self) -> np.ndarray:
+        """Wall time of each publish minus its schedule (play start + bag offset / rate), seconds.
+
+        Never negative for a player that keeps the recorded timing; on a loaded machine it grows,
+        so tests bound it from below only.
+        """
+        if self.count == 0 or self.start_s is None:
+            return np.zeros(0)
+        offsets = (np.asarray(self.bag_ns, dtype=np.int64) - self.bag_ns[0]) * 1e-9 / self.rate
+        return np.asarray(self.wall_s) - (self.start_s + offsets)
 
 
 class BagPlayer:
@@ -116,6 +128,7 @@ class BagPlayer:
         for topic, t_ns, data in self.bag.messages(list(self.publishers), start_ns, stop_ns):
             if wall0 is None:
                 wall0, bag0 = time.perf_counter(), t_ns
+                stats.start_s = wall0 if stats.start_s is None else stats.start_s
             if not self._wait_until(wall0 + (t_ns - bag0) * 1e-9 / self.rate, wall0, bag0, stop):
                 break
             if self.clock_pub is not None:
