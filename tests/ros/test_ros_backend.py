@@ -176,3 +176,41 @@ def test_a_robot_node_lost_while_waiting_for_an_observation_ends_the_wait_at_onc
     with pytest.raises(RobotUnavailable, match="sim_node is down"):
         backend.observe()
     assert time.monotonic() - t0 < 3.0, f"the wait ended {time.monotonic() - t0:.1f} s after it began"
+
+
+def test_a_cancelled_motion_has_ended_on_the_robot_before_the_backend_returns(spun):
+    """Soak 8: on a cancel the executor sent its next command while the cancelled motion was still
+    stopping, and sim_node refused it as busy. The backend now waits until the server has ended the
+    goal it gave up on; a robot that takes 0.4 s to stop has stopped when the call returns."""
+    import threading
+    import time
+
+    from rclpy.action import ActionServer, CancelResponse
+
+    from od_grasp_planner.robot_interface import RobotCode
+    from od_grasp_planner.ros.ros_backend import RosRobotBackend
+    from od_interfaces_py.action import ExecuteTrajectory
+
+    robot = spun("fake_robot_slow_to_stop")
+    ended = threading.Event()
+
+    def execute(goal_handle):
+        while not goal_handle.is_cancel_requested:
+            time.sleep(0.01)
+        time.sleep(0.4)  # braking
+        ended.set()
+        goal_handle.canceled()
+        return ExecuteTrajectory.Result(success=False, message="cancelled", finished=robot.get_clock().now().to_msg())
+
+    server = ActionServer(robot, ExecuteTrajectory, "/arm/execute_trajectory", execute,
+                          cancel_callback=lambda _: CancelResponse.ACCEPT)
+    cancel_at = time.monotonic() + 0.3
+    backend = RosRobotBackend(spun("backend_that_cancels"), "/test_backend/objects_cancel",
+                              should_cancel=lambda: time.monotonic() > cancel_at)
+    spun.start()
+    try:
+        step = backend.execute_trajectory(Trajectory(np.array([0.0, 30.0]), np.zeros((2, 6))))
+        assert not step.success and step.code == RobotCode.CANCELLED, step
+        assert ended.is_set(), "the backend returned while the robot was still stopping"
+    finally:
+        server.destroy()

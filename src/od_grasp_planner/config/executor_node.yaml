@@ -6,6 +6,7 @@ executor_node:
     server_wait_s: 5.0            # wait this long for a missing server or topic, s
     observe_timeout_s: 5.0        # deadline for a fresh observation after a motion, s
     motion_margin_s: 10.0         # a motion may take 2 x its duration + this, s
+    stop_wait_s: 5.0              # a motion cancelled or late: wait this long for the robot to end it, s
     lift_m: 0.10                  # lift after closing, m
     plan_timeout_s: 60.0          # deadline for an answer of planner_node's services, s
     replan: always                # always (the paper's loop) or on_change (execute the whole-table plan, replan on change)

@@ -43,6 +43,8 @@ PARAMS = (
     ParamSpec("server_wait_s", 5.0, "how long to wait for a missing server or topic before giving up, s", (0.1, 300.0)),
     ParamSpec("observe_timeout_s", 5.0, "deadline for a fresh observation after a motion, s", (0.1, 300.0)),
     ParamSpec("motion_margin_s", 10.0, "a motion may take 2 x its duration + this margin, s", (0.5, 600.0)),
+    ParamSpec("stop_wait_s", 5.0, "a motion cancelled or late: wait this long for the robot to end it before "
+              "the next command, s", (0.0, 60.0)),
     ParamSpec("lift_m", 0.10, "straight lift after closing the gripper, m", (0.02, 0.3)),
     ParamSpec("plan_timeout_s", 60.0, "deadline for an answer of planner_node's services, s", (0.5, 600.0)),
     ParamSpec("replan", "always", "always: plan the next grasp on every observation (the paper's loop); on_change: "
@@ -135,7 +137,7 @@ class ExecutorNode(Node):
                              f"{', '.join(METHODS)}", "abort")
         b = self.backend
         b.timeouts = BackendTimeouts(server_wait_s=p.server_wait_s, observe_s=p.observe_timeout_s,
-                                     motion_margin_s=p.motion_margin_s)
+                                     motion_margin_s=p.motion_margin_s, stop_wait_s=p.stop_wait_s)
         b.should_cancel = lambda: goal_handle.is_cancel_requested
         b.lost = None
         missing = b.wait_ready()

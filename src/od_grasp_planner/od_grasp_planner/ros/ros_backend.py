@@ -57,6 +57,7 @@ class BackendTimeouts:
     gripper_s: float = 15.0
     observe_s: float = 5.0
     joint_state_max_age_s: float = 2.0
+    stop_wait_s: float = 5.0  # a goal given up on (cancelled, late): how long to wait for its server to end it
 
 
 class RosRobotBackend:
@@ -226,6 +227,30 @@ class RosRobotBackend:
                 return RobotCode.CANCELLED, "cancelled"
         return RobotCode.NONE, ""
 
+    def _end_goal(self, handle, result_future, client: ActionClient, name: str) -> None:
+        """Cancel a goal given up on and wait until its server has ended it (at most stop_wait_s).
+
+        The next goal used to be sent at once, while the motion was still stopping, and the robot
+        refused it as busy (soak 8: sim_node's "rejected a motion goal" after cancels). The ended
+        goal's stop time, when its result has one, is when observations become fresh."""
+        handle.cancel_goal_async()
+        deadline = last_check = time.monotonic()
+        deadline += self.timeouts.stop_wait_s
+        while not result_future.done():
+            time.sleep(0.002)
+            now = time.monotonic()
+            if now > deadline:
+                self.node.get_logger().warning(f"{name}: the cancelled goal did not end within "
+                                               f"{self.timeouts.stop_wait_s:.0f} s; going on")
+                return
+            if now - last_check > 0.5:
+                last_check = now
+                if not client.server_is_ready() or (self.lost is not None and self.lost()):
+                    return  # nobody left to end it (the lost node is reported by the next call)
+        finished_ns = Time.from_msg(result_future.result().result.finished).nanoseconds
+        self._joints_after_ns = self.node.get_clock().now().nanoseconds
+        self._fresh_after_ns = max(self._fresh_after_ns, finished_ns)
+
     def _run_goal(self, client: ActionClient, name: str, goal, duration_s: float):
         """Send a goal and wait for its result; returns (result, NONE, '') or (None, code, reason)."""
         self._check_lost()
@@ -247,7 +272,8 @@ class RosRobotBackend:
         result_future = handle.get_result_async()
         code, error = self._wait(result_future, time.monotonic() + duration_s, client, name)
         if code != RobotCode.NONE:
-            handle.cancel_goal_async()
+            if code != RobotCode.UNAVAILABLE:
+                self._end_goal(handle, result_future, client, name)
             return None, code, f"{name}: {error}"
         result = result_future.result().result
         self._joints_after_ns = self.node.get_clock().now().nanoseconds
