@@ -96,6 +96,50 @@ def test_cancel_stops_before_the_next_cycle(context, planner):
     assert not result.success and result.code == ErrorCode.CANCELLED and not result.picked
 
 
+def test_a_cancel_during_a_motion_sends_no_further_command(context, planner):
+    """Soak (fifth shift): a cancel during a pick was followed by the way home (open, home, lift,
+    back out), each command sent and given up on at once while the stopped motion ended, and
+    sim_node refused them as busy (72 times in 29 cancels); the cancelled pick also counted as a
+    failed grasp. Now the loop sends nothing after the cancelled motion and ends CANCELLED."""
+    from od_grasp_planner.robot_interface import RobotCode, StepResult
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    class CancelledOnApproach(BulletBackend):
+        def __init__(self, world):
+            super().__init__(world)
+            self.cancelled, self.after_cancel, self.motions = False, [], 0
+
+        def execute_trajectory(self, trajectory):
+            if self.cancelled:
+                self.after_cancel.append("trajectory")
+            self.motions += 1
+            if self.motions == 2:  # pre-grasp, then the approach: cancelled as it starts
+                self.cancelled = True
+                return StepResult(False, "cancelled", 0.0, RobotCode.CANCELLED)
+            return super().execute_trajectory(trajectory)
+
+        def open_gripper(self, width_m):
+            if self.cancelled:
+                self.after_cancel.append("open")
+            return super().open_gripper(width_m)
+
+        def close_gripper(self, max_effort_n=0.0):
+            if self.cancelled:
+                self.after_cancel.append("close")
+            return super().close_gripper(max_effort_n)
+
+    world, _scene = prepare_world(SceneSpec(3, 2), context.catalogue, seed=0)
+    try:
+        backend = CancelledOnApproach(world)
+        result = clear_table(world.object_poses, backend, planner, "od", ClearTableParams(),
+                             should_cancel=lambda: backend.cancelled)
+    finally:
+        world.close()
+    assert result.code == ErrorCode.CANCELLED and not result.picked, result.message
+    assert backend.after_cancel == [] and result.failed_grasps == 0
+
+
 @pytest.mark.slow
 def test_fallen_objects_are_judged_on_the_judge_observer(context, planner):
     """A perception-like observer misses an object once, right after the first pick: judged on

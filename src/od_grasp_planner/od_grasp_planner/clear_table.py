@@ -250,6 +250,9 @@ class _Run:
         return StageOutcome(ErrorCode.CANNOT_RETURN_HOME, f"robot fault: cannot return home: {step.message}")
 
     # --- the loop ------------------------------------------------------------------------------
+    def cancel_requested(self) -> bool:
+        return self.should_cancel is not None and bool(self.should_cancel())
+
     def end(self, code: ErrorCode, message: str, aborted: list[str] | None = None) -> None:
         r = self.result
         r.success, r.code, r.message = code == ErrorCode.NONE, code, message
@@ -283,7 +286,7 @@ class _Run:
         judged = self.judge() if self.judge is not None else scene
         max_cycles = self.params.max_cycles or 3 * len(scene.objects) + 3
         while True:
-            if self.should_cancel is not None and self.should_cancel():
+            if self.cancel_requested():
                 self.end(ErrorCode.CANCELLED, "cancelled")
                 break
             if not scene.objects:
@@ -300,16 +303,19 @@ class _Run:
             name = plan.candidate.object_name
             outcome = self.pick(scene, plan)
             delivered = outcome.success
+            # A cancel stops the robot where it is: the pick is not a failed grasp, and no command
+            # follows (each would be sent and given up on at once while the stopped one ends).
+            cancelled = not delivered and self.cancel_requested()
             self.predicted = scene.without(name) if delivered else None
             if delivered:
                 r.picked.append(name)
-            else:
+            elif not cancelled:
                 r.failed_grasps += 1
                 self.excluded.add((name, plan.candidate.grasp_id))
                 self.say("verify", name, f"grasp failed: {outcome.message}", outcome.code)
             # After a delivery the next path starts at the drop pose (clear of the table and the
             # camera); after a failure the hand may be at the table, so it returns home first.
-            home = OK if delivered else self.go_home(name, scene)
+            home = OK if delivered or cancelled else self.go_home(name, scene)
             after = self.observe()
             judged_after = self.judge() if self.judge is not None else after
             # The judge's name of the grasped object (a judge that names objects otherwise, as the
@@ -320,7 +326,7 @@ class _Run:
                 new_fallen.append(judged_name)  # not delivered, yet gone from the table: it fell off
             r.fallen += [n for n in new_fallen if n not in r.fallen]
             judged = judged_after
-            if not home.success:
+            if not home.success and not self.cancel_requested():
                 self.end(home.code, home.message, after.names)
                 break
             # Fallen objects leave the run: the rule counts them once, and the loop keeps clearing.
