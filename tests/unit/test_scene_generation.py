@@ -116,10 +116,10 @@ def test_cli_rejects_bad_arguments(tmp_path):
 
 def test_default_generator_keeps_its_documented_distribution(catalogue):
     """The zhao2021 drops of od-bench's first 20 four-object scenes stay within the bounds the
-    scene_generation docstring documents (measured with the 20 s rest check: 12.5 % stacked,
-    12.5 % centre above 0.16 m, 0 % tilted, 5.3 % of cylinders lying, all within x 0.53..0.77,
-    |y| <= 0.124; published sets 18 / 13.5 / 1.5 / 12.6 %); today's catalogue-friction drops stack
-    far less."""
+    scene_generation docstring documents (measured with the 20 s rest check from the poses alone:
+    7.5 % stacked, 7.5 % centre above 0.16 m, 0 % tilted, 5.3 % of cylinders lying, all within
+    x 0.53..0.77, |y| <= 0.12; published sets 18 / 13.5 / 1.5 / 12.6 %); the catalogue-friction
+    drops stack less (2.5 % of their first 10) and lay cylinders down far more often (28 %)."""
     from od_grasp_sim.benchmark import scene_rng
     from od_grasp_sim.scene_generation import drop_params_for
     from od_grasp_sim.scene_statistics import summarise_scenes
@@ -133,11 +133,11 @@ def test_default_generator_keeps_its_documented_distribution(catalogue):
     assert ours["objects"] == 80
     assert 0.5 <= ours["x_min"] and ours["x_max"] <= 0.78 and max(-ours["y_min"], ours["y_max"]) <= 0.14
     assert 0.63 <= ours["x_mean"] <= 0.67 and 0.06 <= ours["x_sd"] <= 0.085
-    assert 0.09 <= ours["raised"] <= 0.22
-    assert 0.08 <= ours["high"] <= 0.20
+    assert 0.05 <= ours["raised"] <= 0.16
+    assert 0.04 <= ours["high"] <= 0.14
     assert ours["tilted"] <= 0.05 and ours["lying"] <= 0.12
     legacy = sample("catalogue-friction", 10)
-    assert legacy["raised"] <= 0.10 < ours["raised"]
+    assert legacy["raised"] <= 0.05 < ours["raised"] and legacy["lying"] > 0.2
 
 
 def test_unknown_generator_is_refused():

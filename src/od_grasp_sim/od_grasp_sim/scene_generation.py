@@ -19,10 +19,12 @@ Two generators (``GENERATORS``, ``od-scenes generate --generator``, ``od-bench -
   sets: 900 objects within x 0.52..0.779, |y| <= 0.14). 30 is calibrated on the authors' published
   3- and 4-object scenes (scene_statistics.py, ``od-scenes compare``): 1.0 gives 3-5 % stacked
   objects against their 13-18 %; 1000 gives 24 % at N = 4 (both without the rest check below).
-  Documented distribution (seeded samples of 50 scenes, N = 3 / 4, with the 20 s rest check; the
-  published sets in brackets; ``od-scenes compare``): stacked 6 / 12 % [13 / 18 %], centre above
-  0.16 m 6 / 10 % [11 / 13.5 %], tilted 0.7 / 1.5 % [0.7 / 1.5 %], cylinders lying 4 / 5 % [9 / 13 %: ours stay
-  upright more often]. Before the rest check the drops stacked 12 / 18.5 %: about half of our
+  Documented distribution (seeded samples of 50 scenes, N = 3 / 4, with the 20 s rest check from
+  the poses alone; the published sets in brackets; ``od-scenes compare``): stacked 4 / 10 %
+  [13 / 18 %], centre above 0.16 m 4 / 8 % [11 / 13.5 %], tilted 0.7 / 1.5 % [0.7 / 1.5 %],
+  cylinders lying 5 / 4 % [9 / 13 %: ours stay upright more often]. With the rest check in the
+  world of the drop (fourth shift): stacked 6 / 12 %. Before any rest check the drops stacked
+  12 / 18.5 %: about half of our
   stacks at N = 3 topple untouched at the catalogue friction, while all 100 published scenes
   stand the same check. Drop frictions of 100 and 1000 give the same 6 / 13-14.5 % at rest (10 s
   check), so the authors' piles are more stable than ours for a reason friction does not explain.
@@ -48,14 +50,25 @@ that slow for a moment and then topple: of the first 20 drops per N = 3..6, 17 o
 0.25 and 6.5 s after the settle. The benchmark counted those as falls caused by the robot. After
 the final settle the pile is therefore left alone for ``rest_check_s`` (20 s) more; when any object
 moves more than ``rest_move_m`` (5 mm) or turns more than ``rest_turn_rad`` (3 degrees) from its
-settled pose, the drop is rejected and repeated as above. Accepted piles are returned as they stand
-at the end of the check. Measured on those 80 drops, the motion is bimodal: the piles kept moved at
-most 2.1 mm and 1.3 degrees; the rejected ones moved 22-263 mm or left the table. Why 20 s: with a
-10 s check, 7 of the 13 objects OD let fall in the 200 tables of ``make bench`` fell with nobody
-touching the table, 6 of them 0.75-7 s after the check (a can on a can whose contact points wander
-until one carries the load); with 20 s those 6 piles are redrawn and 1 of the 7 (a fall 31.5 s
-after the check) remains. ``None`` turns the check off (``catalogue-friction`` keeps the drops it
-made before).
+settled pose, the drop is rejected and repeated as above. Measured on those 80 drops, the motion
+is bimodal: the piles kept moved at most 2.1 mm and 1.3 degrees; the rejected ones moved 22-263
+mm or left the table. Why 20 s: with a 10 s check, 7 of the 13 objects OD let fall in the 200
+tables of ``make bench`` fell with nobody touching the table, 6 of them 0.75-7 s after the check
+(a can on a can whose contact points wander until one carries the load); with 20 s those 6 piles
+are redrawn and 1 of the 7 (a fall 31.5 s after the check) remains. ``None`` turns the check off
+(``catalogue-friction`` keeps the drops it made before).
+
+[ours] The check starts from the settled poses alone (fifth shift, 2026-12-16): the objects are
+loaded again at those poses, with none of the contact points Bullet carried through the drop, and
+so is the accepted world. A pile that stands in the world it was dropped in can fall when it is
+built again from its poses: 8 of the first 20 drops per N = 3..6 did (0 / 3 / 2 / 3), the object
+sliding 14-24 cm or off the table within 10 s. A scene is its poses: od-bench records them, a
+scene file holds nothing else, and the fall predictor builds its private copy from them. Piles
+that stood only on their contact history were marginal: 3 of the 6 objects OD's picks toppled in
+the full ``make bench`` of the fourth shift (random-4-10, 6-2, 6-23) fell with nobody touching
+them in a copy of the robot's world built from the poses, and in random-6-2 the predictor's own
+copy lost them too, so it called that fall "anyway" and did not reject the pick. Returned: the
+settled poses, where the check and the accepted world start.
 """
 
 from __future__ import annotations
@@ -154,8 +167,8 @@ def generate_scene(
         unknown_objects: 0 .. len(UNKNOWN_TEST_OBJECTS) objects outside the catalogue.
     Returns:
         Settled ground-truth poses of the objects on the table region (with ``keep_region``, all
-        ``n_objects`` inside it, and with ``rest_check_s`` at rest, unless ``max_attempts`` ran
-        out: then the last attempt).
+        ``n_objects`` inside it, and with ``rest_check_s`` at rest when built again from these
+        poses, as the world is then left, unless ``max_attempts`` ran out: then the last attempt).
     Raises:
         ValueError: ``n_objects`` or ``unknown_objects`` out of range.
     """
@@ -172,9 +185,13 @@ def generate_scene(
             continue
         if params.rest_check_s is None:
             return scene
-        rested = _left_alone(world, scene, params)
-        if rested is not None:
-            return rested
+        # The check starts from the poses alone, with fresh contacts, as a scene file, od-bench's
+        # recorded initial_scene and the fall predictor's private copy all start; and the accepted
+        # world starts there again.
+        world.load_scene(scene)
+        if _left_alone(world, scene, params) is not None:
+            world.load_scene(scene)
+            return scene
     return scene
 
 
