@@ -20,11 +20,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
+from od_grasp_planner.heap_trim import limit_malloc_arenas
 from od_grasp_planner.ros.parameters import undeclared_overrides
 
 
 def run_node(make_node: Callable[[], Node], name: str, num_threads: int = 4, args: list[str] | None = None) -> int:
     """Create the node with ``make_node()`` and spin it until shutdown; returns the exit code."""
+    limit_malloc_arenas()  # before rclpy and Fast DDS start their threads (heap_trim.py)
     rclpy.init(args=sys.argv if args is None else args)
     try:
         node = make_node()
