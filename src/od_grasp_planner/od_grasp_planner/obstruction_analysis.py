@@ -16,8 +16,8 @@ OD over those boxes. Obstruction matrix ``M[i][j]`` = mean over i's candidates o
 candidate ``T(P) = sum_j OD(P, j)`` over the n + 1 columns.
 
 Vectorised: (candidate, obstacle) pairs whose covering balls all miss the 20-degree ray cone are
-culled (exact ball-cone test, so no hit is lost); the rest are intersected as pairs x rays in one
-array operation per primitive type. Adjacent candidates with the same object, test point and
+culled (a ball-cone test grown by 1 um, so no hit is lost); the rest are intersected as pairs x rays,
+per primitive type in chunks of pairs. Adjacent candidates with the same object, test point and
 approach (roll variants) share one cast.
 """
 
@@ -146,38 +146,58 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _balls_meet_cone(centre: list[np.ndarray], radius: np.ndarray, apex: list[np.ndarray],
-                     approach: list[np.ndarray]) -> np.ndarray:
-    """Elementwise: the ball (centre components, radius) meets the ray cone at apex about -approach
-    (all broadcasting arrays, components as 3 lists)."""
-    v = [centre[i] - apex[i] for i in range(3)]
-    dist = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    along = -(v[0] * approach[0] + v[1] * approach[1] + v[2] * approach[2])
-    x = np.minimum(1.0, radius / np.maximum(dist, 1e-12))  # sin of the ball's angular radius
-    cos_spread = _COS_CONE * np.sqrt(1.0 - x * x) - _SIN_CONE * x  # cos(A + asin x), A + asin x <= pi
-    return (dist <= radius) | (along >= dist * cos_spread - 1e-9)
+_CULL_MARGIN_M = 1e-6  # the culling tests keep every ball within this of the cone (rounding)
+
+
+def _balls_meet_cone(d2: np.ndarray, along: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Elementwise: a ball of ``radius`` whose centre is at squared distance ``d2`` from a cone's
+    apex and at ``along`` from it along the cone's axis meets the ray cone (half angle A).
+
+    The ball meets the cone when it holds the apex (d <= rho) or the angle between axis and
+    centre is at most A + asin(rho / d), i.e. ``along >= cos A sqrt(d^2 - rho^2) - sin A rho``;
+    squared (both sides non-negative): ``s >= 0`` and ``s^2 >= cos^2 A (d^2 - rho^2)`` with
+    ``s = along + sin A rho``. Every side is grown by _CULL_MARGIN_M (metres; rounding is ~1e-15
+    here), so no ball within the cone is lost: culling changes which pairs are cast, never a value.
+    """
+    s = along + (_SIN_CONE * radius + _CULL_MARGIN_M)
+    out = s * s >= _COS_CONE * _COS_CONE * (d2 - radius * radius) - _CULL_MARGIN_M
+    out &= s >= 0.0
+    out |= d2 <= (radius + _CULL_MARGIN_M) ** 2
+    return out
+
+
+def _all_balls_meet_cone(centres: np.ndarray, radius: np.ndarray, apex: np.ndarray, approach: np.ndarray,
+                         apex_along: np.ndarray, apex_sq: np.ndarray) -> np.ndarray:
+    """(K, B) _balls_meet_cone for every (candidate cone, ball) pair: balls (B, 3) centres and
+    (B,) radii, cones at apex (K, 3) about -approach (K, 3). The squared distances and the
+    distances along the axis come from two (K, 3) x (3, B) products:
+    ``|c - p|^2 = |c|^2 - 2 p.c + |p|^2`` and ``along = -(c - p).a = p.a - c.a``."""
+    d2 = apex @ centres.T
+    d2 *= -2.0
+    d2 += np.einsum("ij,ij->i", centres, centres)[None, :]
+    d2 += apex_sq[:, None]
+    along = apex_along[:, None] - approach @ centres.T
+    return _balls_meet_cone(d2, along, radius[None, :])
 
 
 def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np.ndarray:
-    """(K, m) bool: some culling ball of obstacle m meets the ray cone of candidate k.
+    """(K, m) bool: some culling ball of obstacle m meets the ray cone of candidate k (up to
+    _CULL_MARGIN_M: a superset of the pairs any ray hits).
 
-    A ball (centre at distance d, radius rho) meets the cone of half angle A about u = -a when it
-    contains the apex or the angle between u and the centre is at most A + asin(rho / d). From
-    _PRE_CULL_MIN_OBSTACLES obstacles on, the _SPHERES balls of an obstacle are tested only where
-    one ball enclosing them all (grown by 1 um against rounding) meets the cone: the same pairs.
+    From _PRE_CULL_MIN_OBSTACLES obstacles on, the _SPHERES balls of an obstacle are tested only
+    where one ball enclosing them all meets the cone (_spheres_meet_cone).
     """
     m, n_s = obs.sphere_centres.shape[:2]
-    if m < _PRE_CULL_MIN_OBSTACLES:  # every (candidate, ball) pair in one broadcast
-        centres = obs.sphere_centres.reshape(m * n_s, 3)
-        reach = _balls_meet_cone([centres[None, :, i] for i in range(3)], np.repeat(obs.sphere_radius, n_s)[None, :],
-                                 [apex[:, i : i + 1] for i in range(3)], [approach[:, i : i + 1] for i in range(3)])
-        reach = reach.reshape(len(apex), m, n_s)
+    apex_along = np.einsum("ij,ij->i", apex, approach)
+    apex_sq = np.einsum("ij,ij->i", apex, apex)
+    if m < _PRE_CULL_MIN_OBSTACLES:  # every (candidate, ball) pair at once
+        reach = _all_balls_meet_cone(obs.sphere_centres.reshape(m * n_s, 3), np.repeat(obs.sphere_radius, n_s),
+                                     apex, approach, apex_along, apex_sq).reshape(len(apex), m, n_s)
         out = reach[:, :, 0].copy()
         for s in range(1, n_s):
             out |= reach[:, :, s]
         return out
-    big = _balls_meet_cone([obs.centre[None, :, i] for i in range(3)], obs.enclosing_radius[None, :],
-                           [apex[:, i : i + 1] for i in range(3)], [approach[:, i : i + 1] for i in range(3)])
+    big = _all_balls_meet_cone(obs.centre, obs.enclosing_radius, apex, approach, apex_along, apex_sq)
     k_idx, m_idx = np.nonzero(big)
     big[k_idx, m_idx] = _spheres_meet_cone(obs, apex, approach, k_idx, m_idx)
     return big
@@ -186,37 +206,49 @@ def _cone_reaches(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray) -> np
 def _spheres_meet_cone(obs: _Obstacles, apex: np.ndarray, approach: np.ndarray, k_idx: np.ndarray,
                        m_idx: np.ndarray) -> np.ndarray:
     """(P,) bool: some culling ball of obstacle m_idx[p] meets the cone of candidate k_idx[p]."""
-    centres = obs.sphere_centres[m_idx]  # (P, S, 3)
-    small = _balls_meet_cone([centres[:, :, i] for i in range(3)], obs.sphere_radius[m_idx, None],
-                             [apex[k_idx, i : i + 1] for i in range(3)], [approach[k_idx, i : i + 1] for i in range(3)])
+    v = obs.sphere_centres[m_idx] - apex[k_idx, None, :]  # (P, S, 3)
+    a = approach[k_idx]
+    d2 = v[:, :, 0] * v[:, :, 0] + v[:, :, 1] * v[:, :, 1] + v[:, :, 2] * v[:, :, 2]
+    along = -(v[:, :, 0] * a[:, 0:1] + v[:, :, 1] * a[:, 1:2] + v[:, :, 2] * a[:, 2:3])
+    small = _balls_meet_cone(d2, along, obs.sphere_radius[m_idx, None])
     hit = small[:, 0].copy()
     for s in range(1, small.shape[1]):  # explicit ORs: numpy reductions over a short last axis are slow
         hit |= small[:, s]
     return hit
 
 
+_CAST_CHUNK = 512  # pairs per ray kernel call: its (chunk, 73) float32 temporaries stay in the cache
+
+
 def _pair_od(obs: _Obstacles, k_idx: np.ndarray, m_idx: np.ndarray, rot_k: np.ndarray, c_k: np.ndarray) -> np.ndarray:
-    """OD for (candidate, obstacle) pairs: (P,) values in [0, 1]."""
-    r_m_t = np.swapaxes(obs.rotation[m_idx], 1, 2)  # obstacle_from_world
-    origin = np.matmul(r_m_t, (c_k[k_idx] - obs.centre[m_idx])[:, :, None])[:, :, 0]
-    local_rot = np.matmul(r_m_t, rot_k[k_idx]).astype(_RAY_DTYPE)
-    dirs = np.matmul(local_rot, _RAYS_T)  # (P, 3, 73), obstacle frame
-    origin_ray = origin.astype(_RAY_DTYPE)
-    half = obs.half[m_idx]
-    cyl = obs.is_cylinder[m_idx]
+    """OD for (candidate, obstacle) pairs: (P,) values in [0, 1].
+
+    Pairs are split by the obstacle's primitive first, and each part is cast in chunks of
+    _CAST_CHUNK pairs (the same elementwise operations on the same values as one call, so the
+    same bits, with temporaries small enough to stay in the cache).
+    """
     od = np.zeros(len(k_idx))
+    cyl = obs.is_cylinder[m_idx]
     for is_cyl in (False, True):
         sel = np.flatnonzero(cyl == is_cyl)
         if len(sel) == 0:
             continue
-        o, h = origin[sel], half[sel]
-        o_ray, h_ray = origin_ray[sel], h.astype(_RAY_DTYPE)
-        if is_cyl:
-            inside = points_in_cylinder(o, h[:, 0], h[:, 2])
-            d = first_hit_cylinder(o_ray, dirs[sel], h_ray[:, 0], h_ray[:, 2]).min(axis=1).astype(float)
-        else:
-            inside = points_in_box(o, h)
-            d = first_hit_box(o_ray, dirs[sel], h_ray).min(axis=1).astype(float)
+        k_sel, m_sel = k_idx[sel], m_idx[sel]
+        r_m_t = np.swapaxes(obs.rotation[m_sel], 1, 2)  # obstacle_from_world
+        o = np.matmul(r_m_t, (c_k[k_sel] - obs.centre[m_sel])[:, :, None])[:, :, 0]
+        local_rot = np.matmul(r_m_t, rot_k[k_sel]).astype(_RAY_DTYPE)
+        h = obs.half[m_sel]
+        o_ray, h_ray = o.astype(_RAY_DTYPE), h.astype(_RAY_DTYPE)
+        d = np.empty(len(sel), dtype=_RAY_DTYPE)
+        for start in range(0, len(sel), _CAST_CHUNK):
+            part = slice(start, start + _CAST_CHUNK)
+            dirs = np.matmul(local_rot[part], _RAYS_T)  # (chunk, 3, 73), obstacle frame
+            if is_cyl:
+                d[part] = first_hit_cylinder(o_ray[part], dirs, h_ray[part, 0], h_ray[part, 2]).min(axis=1)
+            else:
+                d[part] = first_hit_box(o_ray[part], dirs, h_ray[part]).min(axis=1)
+        inside = points_in_cylinder(o, h[:, 0], h[:, 2]) if is_cyl else points_in_box(o, h)
+        d = d.astype(float)
         hit = np.isfinite(d)
         od[sel] = np.where(inside, 1.0, np.where(hit, OD_BASE ** np.where(hit, d, 0.0), 0.0))
     return od
