@@ -11,6 +11,7 @@ from od_grasp_planner.candidates import (
     _candidate_records,
     _hits_table,
     _overlaps_aligned_box,
+    angle_prefilter,
     candidate_mask,
     select_candidates,
 )
@@ -20,6 +21,7 @@ from od_grasp_planner.robot_description import gripper_boxes
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
 from od_grasp_planner.transforms import (
     angle_between,
+    make_transform,
     quaternion_to_matrix,
     rotation_about_axis,
 )
@@ -213,3 +215,22 @@ def test_closing_region_bounding_spheres_skip_only_rows_the_exact_test_clears(ca
                                              obstacle_from_grasp[:, :3, :3], half)
         np.testing.assert_array_equal(closing_region_blocked(grasps, opening, others), exact)
         assert 0 < exact.sum() < len(rows)  # some rows blocked, some clear: the test can fail
+
+
+def test_angle_prefilter_keeps_every_grasp_the_mask_keeps(catalogue, database):
+    rng = np.random.default_rng(4)
+    params = CandidateParams()
+    dropped = 0
+    for name in catalogue.names:
+        grasps = database.for_object(name)
+        for _ in range(5):
+            q = rng.normal(size=4)
+            world_from_object = make_transform(quaternion_to_matrix(q / np.linalg.norm(q)),
+                                               np.array([rng.uniform(0.4, 0.9), rng.uniform(-0.3, 0.3), 0.6]))
+            world_from_grasp = world_from_object @ grasps.object_from_grasp
+            position = np.broadcast_to(world_from_object[:3, 3], (len(grasps), 3))
+            keep, _ = candidate_mask(world_from_grasp, grasps.opening_m, position, [], params)
+            rows = angle_prefilter(grasps.object_from_grasp[:, :3, 0], world_from_object, params)
+            assert set(np.flatnonzero(keep)) <= set(rows.tolist())
+            dropped += len(grasps) - len(rows)
+    assert dropped > 0

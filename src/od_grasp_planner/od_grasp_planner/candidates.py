@@ -289,12 +289,45 @@ def _obstacles(scene: Scene, catalogue: Catalogue) -> list[tuple[str, str, np.nd
     return out
 
 
+_LOCAL_APPROACH: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PREFILTER_MARGIN = 1e-9  # cosines; the exact angles differ from the object-frame ones by ~1e-15
+
+
+def _local_approach(grasps: GraspSet) -> np.ndarray:
+    """(K, 3) approach axes of the grasps in the object frame (contiguous), once per grasp set."""
+    local = _LOCAL_APPROACH.get(grasps)
+    if local is None:
+        local = np.ascontiguousarray(grasps.object_from_grasp[:, :3, 0])
+        local.flags.writeable = False
+        _LOCAL_APPROACH[grasps] = local
+    return local
+
+
+def angle_prefilter(approach_local: np.ndarray, world_from_object: np.ndarray, params: CandidateParams) -> np.ndarray:
+    """Indices of the grasps that may pass the two angle filters of candidate_mask, from their
+    object-frame approaches (K, 3) without moving them into the world: with R = the object's
+    rotation and a_w = R a, ``a_w . b / |b| = a . (R^T b) / |b|`` (b = (o_x, o_y, 0)) and
+    ``-a_w . z = a . (-R^T z)``; angle < theta <=> cos(angle) > cos(theta) for theta in [0, pi].
+    Kept with _PREFILTER_MARGIN to spare: a superset of the grasps candidate_mask keeps, which
+    then decides on each exactly (so the candidates are the same)."""
+    rot = world_from_object[:3, :3]
+    keep = np.ones(len(approach_local), dtype=bool)
+    bearing = np.array([world_from_object[0, 3], world_from_object[1, 3], 0.0])
+    norm = float(np.linalg.norm(bearing))
+    if norm > 0 and params.max_bearing_angle_rad < np.pi:
+        keep &= approach_local @ (rot.T @ bearing / norm) > np.cos(params.max_bearing_angle_rad) - _PREFILTER_MARGIN
+    if params.max_downward_angle_rad < np.pi:
+        keep &= approach_local @ -rot[2] > np.cos(params.max_downward_angle_rad) - _PREFILTER_MARGIN
+    return np.flatnonzero(keep)
+
+
 def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabase,
                       params: CandidateParams | None = None) -> list[GraspCandidate]:
     """World-frame grasp candidates for every scene object, in scene order then database order.
 
-    All objects' grasps are moved into the world into one (K, 4, 4) array (one matrix product
-    per object) and filtered and scored in one batch.
+    The grasps that may pass the angle filters (angle_prefilter, about a third) of all objects
+    are moved into the world into one (K, 4, 4) array (one matrix product per object) and
+    filtered and scored in one batch (candidate_mask).
 
     Args:
         scene: objects with world poses.
@@ -318,27 +351,29 @@ def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabas
             poses.append(canonical_world_from_object(model, obj.world_from_object))
     if not sets:
         return []
-    counts = [len(g) for _, _, g in sets]
+    rows_of = [angle_prefilter(_local_approach(g), pose, params) for (_, _, g), pose in zip(sets, poses, strict=True)]
+    counts = [len(r) for r in rows_of]
     starts = np.concatenate([[0], np.cumsum(counts)]).tolist()
     world_from_grasp = np.empty((starts[-1], 4, 4))
     object_position = np.empty((starts[-1], 3))
     lower_side_tests = []
-    for k, ((_name, model, grasps), world_from_object) in enumerate(zip(sets, poses, strict=True)):
+    for k, ((_name, model, grasps), world_from_object, idx) in enumerate(zip(sets, poses, rows_of, strict=True)):
         rows = slice(starts[k], starts[k + 1])
-        np.matmul(world_from_object, grasps.object_from_grasp, out=world_from_grasp[rows])
+        np.matmul(world_from_object, grasps.object_from_grasp[idx], out=world_from_grasp[rows])
         object_position[rows] = world_from_object[:3, 3]
         up = _lower_side_up(model, world_from_object, params)
         if up is not None:
             lower_side_tests.append((rows, world_from_object[:3, 3], up))
-    opening = np.concatenate([g.opening_m for _, _, g in sets])
-    local_boxes = np.concatenate([_local_box_centres(g) for _, _, g in sets], axis=1)
+    opening = np.concatenate([g.opening_m[idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)])
+    local_boxes = np.concatenate([_local_box_centres(g)[:, idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)],
+                                 axis=1)
     keep, score = candidate_mask(world_from_grasp, opening, object_position, lower_side_tests, params, local_boxes)
     kept = np.flatnonzero(keep)
     owner = np.repeat(np.arange(len(sets)), counts)[kept]
-    local = kept - np.asarray(starts[:-1])[owner]
+    local = np.concatenate(rows_of)[kept]
     names = [name for name, _, _ in sets]
-    roll = np.concatenate([g.roll_rad for _, _, g in sets])
-    quality = np.concatenate([g.quality for _, _, g in sets])
+    roll = np.concatenate([g.roll_rad[idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)])
+    quality = np.concatenate([g.quality[idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)])
     return _candidate_records([names[i] for i in owner.tolist()], local.tolist(), list(world_from_grasp[kept]),
                               opening[kept].tolist(), roll[kept].tolist(), quality[kept].tolist(),
                               score[kept].tolist(), params.approach_distance_m)
