@@ -297,12 +297,14 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
         raise ValueError(f"candidates for objects not in the scene: {', '.join(missing)}")
     k = len(candidates)
     candidate_od = np.zeros((k, n + 1))
-    cand_obj = np.array(list(map(index.__getitem__, owners)), dtype=int)
+    cand_obj = np.fromiter(map(index.__getitem__, owners), dtype=int, count=k)
     if k and n:
         obs = _obstacles(scene, catalogue)
-        world_from_grasp = np.array(list(map(attrgetter("world_from_grasp"), candidates)))
+        # One (4K, 4) concatenation: the same values as np.array of the list, without its shape discovery.
+        world_from_grasp = np.concatenate(list(map(attrgetter("world_from_grasp"), candidates))).reshape(k, 4, 4)
         a = world_from_grasp[:, :3, 0]
-        back = np.array(list(map(attrgetter("approach_distance_m"), candidates))) - TEST_POINT_OFFSET_M
+        back = np.fromiter(map(attrgetter("approach_distance_m"), candidates), dtype=float, count=k)
+        back -= TEST_POINT_OFFSET_M
         c_k = world_from_grasp[:, :3, 3] - back[:, None] * a
         # Neighbours with the same object, test point and approach (roll variants) share one cast.
         key = np.column_stack([c_k, a, cand_obj])
