@@ -13,6 +13,7 @@ from od_grasp_planner.candidates import (
     _overlaps_aligned_box,
     angle_prefilter,
     candidate_mask,
+    record_fields,
     select_candidates,
 )
 from od_grasp_planner.grasp_stability import boxes_overlap
@@ -140,7 +141,9 @@ def test_aligned_box_test_is_the_separating_axis_test():
 
 def test_fast_records_equal_dataclass_records():
     pose = np.eye(4)
-    fast = _candidate_records(["mofang"], [3], [pose], [0.08], [0.5], [0.9], [1.2], 0.05)[0]
+    fields = record_fields("mofang", 3, 0.08, 0.5, 0.9, 0.05)
+    fast = _candidate_records([fields], [pose], [1.2])[0]
+    assert fields["world_from_grasp"] is None and fields["score"] == 0.0  # the fields are copied, not changed
     slow = GraspCandidate("mofang", 3, pose, 0.08, 0.5, 0.9, 1.2, 0.0, 0.05)
     assert type(fast) is GraspCandidate and vars(fast).keys() == vars(slow).keys()
     assert all(vars(fast)[k] is vars(slow)[k] or vars(fast)[k] == vars(slow)[k] for k in vars(slow))

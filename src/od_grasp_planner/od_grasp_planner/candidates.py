@@ -206,21 +206,46 @@ def _lower_side_up(model: ObjectModel, world_from_object: np.ndarray, params: Ca
     return up
 
 
-def _candidate_records(names: list[str], grasp_ids: list[int], world_from_grasp: list[np.ndarray],
-                       opening: list[float], roll: list[float], quality: list[float], score: list[float],
-                       approach_distance_m: float) -> list[GraspCandidate]:
-    """GraspCandidate records (obstruction 0) built without the frozen dataclass's __init__ (one
-    object.__setattr__ per field, ~3 us a record, the largest cost of candidate selection);
-    GraspCandidate has no __post_init__ to skip, so the records equal GraspCandidate(...)'s."""
+def record_fields(name: str, grasp_id: int, opening_m: float, roll_rad: float, quality: float,
+                  approach_distance_m: float) -> dict:
+    """A GraspCandidate's fields that do not depend on the object's pose (``world_from_grasp``
+    None and ``score`` 0 until _candidate_records fills them in; obstruction 0)."""
+    return {"object_name": name, "grasp_id": grasp_id, "world_from_grasp": None, "opening_m": opening_m,
+            "roll_rad": roll_rad, "quality": quality, "score": 0.0, "obstruction": 0.0,
+            "approach_distance_m": approach_distance_m}
+
+
+_RECORD_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _set_record_fields(grasps: GraspSet, name: str, approach_distance_m: float) -> list[dict]:
+    """record_fields of every grasp of a set, built once per (set, object name, approach distance)."""
+    per_set = _RECORD_FIELDS.setdefault(grasps, {})
+    fields = per_set.get((name, approach_distance_m))
+    if fields is None:
+        fields = [record_fields(name, k, w, r, q, approach_distance_m) for k, (w, r, q) in
+                  enumerate(zip(grasps.opening_m.tolist(), grasps.roll_rad.tolist(), grasps.quality.tolist(),
+                                strict=True))]
+        per_set[(name, approach_distance_m)] = fields
+    return fields
+
+
+def _candidate_records(fields: list[dict], world_from_grasp: list[np.ndarray],
+                       score: list[float]) -> list[GraspCandidate]:
+    """GraspCandidate records from record_fields (copied, never changed) with their pose and score,
+    built without the frozen dataclass's __init__ (one object.__setattr__ per field, ~3 us a
+    record, was the largest cost of candidate selection); GraspCandidate has no __post_init__ to
+    skip, so the records equal GraspCandidate(...)'s."""
     new, set_attr, cls = object.__new__, object.__setattr__, GraspCandidate
     out = []
-    for name, grasp_id, pose, w, r, q, s in zip(names, grasp_ids, world_from_grasp, opening, roll, quality, score,
-                                               strict=True):
+    append = out.append
+    for template, pose, s in zip(fields, world_from_grasp, score, strict=True):
+        values = template.copy()
+        values["world_from_grasp"] = pose
+        values["score"] = s
         record = new(cls)
-        set_attr(record, "__dict__", {"object_name": name, "grasp_id": grasp_id, "world_from_grasp": pose,
-                                      "opening_m": w, "roll_rad": r, "quality": q, "score": s, "obstruction": 0.0,
-                                      "approach_distance_m": approach_distance_m})
-        out.append(record)
+        set_attr(record, "__dict__", values)
+        append(record)
     return out
 
 
@@ -369,11 +394,9 @@ def select_candidates(scene: Scene, catalogue: Catalogue, database: GraspDatabas
                                  axis=1)
     keep, score = candidate_mask(world_from_grasp, opening, object_position, lower_side_tests, params, local_boxes)
     kept = np.flatnonzero(keep)
-    owner = np.repeat(np.arange(len(sets)), counts)[kept]
-    local = np.concatenate(rows_of)[kept]
-    names = [name for name, _, _ in sets]
-    roll = np.concatenate([g.roll_rad[idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)])
-    quality = np.concatenate([g.quality[idx] for (_, _, g), idx in zip(sets, rows_of, strict=True)])
-    return _candidate_records([names[i] for i in owner.tolist()], local.tolist(), list(world_from_grasp[kept]),
-                              opening[kept].tolist(), roll[kept].tolist(), quality[kept].tolist(),
-                              score[kept].tolist(), params.approach_distance_m)
+    bounds = np.searchsorted(kept, starts).tolist()  # kept rows of set k: kept[bounds[k]:bounds[k + 1]]
+    fields = []
+    for k, ((name, _, grasps), idx) in enumerate(zip(sets, rows_of, strict=True)):
+        grasp_ids = idx[kept[bounds[k] : bounds[k + 1]] - starts[k]].tolist()
+        fields += map(_set_record_fields(grasps, name, params.approach_distance_m).__getitem__, grasp_ids)
+    return _candidate_records(fields, list(world_from_grasp[kept]), score[kept].tolist())
