@@ -273,3 +273,12 @@ def test_published_scenes_give_finite_matrices(catalogue, database):
         assert report.matrix.shape == (n, n + 1) and np.all(np.isfinite(report.matrix))
         assert np.all((report.matrix >= 0) & (report.matrix <= 1))
         assert plan_order(report.matrix).optimal
+
+
+def test_matrix_product_in_single_thread_blocks():
+    rng = np.random.default_rng(0)
+    small_a, small_b = rng.random((6, 1500)), rng.random((1500, 7))
+    assert np.array_equal(obstruction_analysis._single_thread_product(small_a, small_b), small_a @ small_b)  # one call
+    big_a, big_b = rng.random((20, 5700)), rng.random((5700, 21))
+    blocked = obstruction_analysis._single_thread_product(big_a, big_b)
+    assert np.allclose(blocked, big_a @ big_b, rtol=1e-14, atol=0.0)

@@ -3,7 +3,8 @@
 Digests (SHA-256) of every candidate field (poses as bytes), every OD value, the obstruction
 matrices, T(P), the updated candidates and closing_region_clear's masks, as computed by the code of
 474c1f2 (before this round of speed work), on the published scenes (skipped when ../shared is
-absent) and on seeded random piles (6 objects, a third with unknown boxes; 20 objects).
+absent) and on seeded random piles (6 objects, a third with unknown boxes; 20 objects, where the
+matrix is checked against exact means instead: see that test).
 
 The digests pin the floating-point results of this machine's numpy and OpenBLAS. A change that
 alters any bit fails here; if numpy or OpenBLAS is upgraded and this fails, compare the new and the
@@ -13,6 +14,7 @@ old code in one process (old modules from ``git archive``) before renewing the d
 from __future__ import annotations
 
 import hashlib
+import math
 
 import numpy as np
 import pytest
@@ -25,7 +27,7 @@ from tests.conftest import published_scene_files
 
 PUBLISHED_DIGEST = "a5102d70896455e3347aea8d22c54f06ed8c1f443d1ae99e5fcebcefb2abddab"
 RANDOM6_DIGEST = "e99ecaa6917eccb6027635525ef1639366bad524b89a165f421697e9e86e04bb"
-RANDOM20_DIGEST = "2048f27b88508906b91c5a01db3994d5f9a7cbff892eb9fcb057fad30573c5bb"
+RANDOM20_DIGEST = "50d13d966b766ce77df3e371989a756190c2b01b7e94a4a424059377070a90de"  # without the matrix
 
 
 def _candidate_bytes(c) -> bytes:
@@ -33,7 +35,7 @@ def _candidate_bytes(c) -> bytes:
     return c.object_name.encode() + c.world_from_grasp.tobytes() + numbers.tobytes()
 
 
-def _digest(scenes, catalogue, database) -> str:
+def _digest(scenes, catalogue, database, with_matrix: bool = True) -> str:
     h = hashlib.sha256()
     for scene in scenes:
         candidates = select_candidates(scene, catalogue, database)
@@ -42,8 +44,8 @@ def _digest(scenes, catalogue, database) -> str:
             h.update(_candidate_bytes(c))
         for c in report.candidates:
             h.update(_candidate_bytes(c))
-        for array in (report.matrix, report.candidate_od, report.totals,
-                      closing_region_clear(report.candidates, scene, catalogue)):
+        arrays = [report.candidate_od, report.totals, closing_region_clear(report.candidates, scene, catalogue)]
+        for array in [report.matrix] * with_matrix + arrays:
             h.update(np.ascontiguousarray(array).tobytes())
         h.update(repr((report.names, report.no_candidates, len(candidates))).encode())
     return h.hexdigest()
@@ -73,11 +75,23 @@ def test_random_piles_give_todays_candidates_and_obstruction_bit_for_bit(catalog
 
 
 def test_twenty_object_piles_give_todays_candidates_and_obstruction_bit_for_bit(catalogue, database):
+    """Candidates, OD, T(P) and the closing-region masks bit for bit. The matrix is not: 474c1f2's
+    one BLAS product ran on two OpenBLAS threads at this size, and its last bits depended on the
+    thread count (11 of 8400 entries, up to 2 units in the last place, between 1 and 2 threads);
+    the product now runs in single-thread blocks, at most 7 units in the last place from 474c1f2's
+    (20 piles), and the same whatever the thread count. Checked against exact means here."""
     catalogue20 = copied_catalogue(catalogue, 20)
     database20 = copied_database(database, catalogue20)
     rng = np.random.default_rng(3)
     scenes = [random_pile(catalogue20, rng, spread_xy_m=0.2) for _ in range(3)]
-    assert _digest(scenes, catalogue20, database20) == RANDOM20_DIGEST
+    assert _digest(scenes, catalogue20, database20, with_matrix=False) == RANDOM20_DIGEST
+    for scene in scenes:
+        report = analyse_obstruction(scene, catalogue20, select_candidates(scene, catalogue20, database20))
+        owner = np.array([report.names.index(c.object_name) for c in report.candidates])
+        for i in range(len(report.names)):
+            rows = report.candidate_od[owner == i]
+            exact = np.array([math.fsum(column) for column in rows.T]) / len(rows)
+            assert np.all(np.abs(report.matrix[i] - exact) <= 8 * np.spacing(exact))
 
 
 @pytest.mark.parametrize("seed", [0, 1])

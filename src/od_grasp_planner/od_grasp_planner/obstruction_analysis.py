@@ -172,11 +172,11 @@ def _all_balls_meet_cone(centres: np.ndarray, radius: np.ndarray, apex: np.ndarr
     (B,) radii, cones at apex (K, 3) about -approach (K, 3). The squared distances and the
     distances along the axis come from two (K, 3) x (3, B) products:
     ``|c - p|^2 = |c|^2 - 2 p.c + |p|^2`` and ``along = -(c - p).a = p.a - c.a``."""
-    d2 = apex @ centres.T
+    d2 = _single_thread_product(apex, centres.T)
     d2 *= -2.0
     d2 += np.einsum("ij,ij->i", centres, centres)[None, :]
     d2 += apex_sq[:, None]
-    along = apex_along[:, None] - approach @ centres.T
+    along = apex_along[:, None] - _single_thread_product(approach, centres.T)
     return _balls_meet_cone(d2, along, radius[None, :])
 
 
@@ -274,6 +274,22 @@ def _with_obstruction(candidates: list[GraspCandidate], totals: list[float]) -> 
     return out
 
 
+# OpenBLAS (numpy's BLAS here) runs a matrix product of m x k by k x n on more than one thread
+# above m n k = 65536 * 4; with the cores shared, the extra thread made a 20-object analysis 2-3x
+# slower, and its split gave other last bits than one thread.
+_BLAS_SINGLE_THREAD_MNK = 65536 * 4
+
+
+def _single_thread_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b (2-D float arrays) in blocks of rows small enough for one BLAS thread: one call (the
+    plain product) up to _BLAS_SINGLE_THREAD_MNK, so the result does not depend on the thread count."""
+    m, k = a.shape
+    rows = max(1, _BLAS_SINGLE_THREAD_MNK // max(1, k * b.shape[1]))
+    if rows >= m:
+        return a @ b
+    return np.concatenate([a[i : i + rows] @ b for i in range(0, m, rows)])
+
+
 def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[GraspCandidate]) -> ObstructionReport:
     """OD of every candidate by every other object, the obstruction matrix and T(P).
 
@@ -323,9 +339,9 @@ def analyse_obstruction(scene: Scene, catalogue: Catalogue, candidates: list[Gra
             np.maximum.at(unique_od[:, n], r_idx[~known], od[~known])  # max over unknown boxes
         candidate_od = unique_od[group]
     counts = np.bincount(cand_obj, minlength=n).astype(float)
-    sums = np.zeros((n, k))
-    sums[cand_obj, np.arange(k)] = 1.0
-    sums = sums @ candidate_od
+    indicator = np.zeros((n, k))
+    indicator[cand_obj, np.arange(k)] = 1.0
+    sums = _single_thread_product(indicator, candidate_od)
     matrix = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1.0)[:, None], 0.0)
     totals = candidate_od.sum(axis=1)
     updated = _with_obstruction(candidates, totals.tolist())
