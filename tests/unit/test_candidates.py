@@ -11,7 +11,9 @@ from od_grasp_planner.candidates import (
     _candidate_records,
     _hits_table,
     _overlaps_aligned_box,
+    angle_prefilter,
     candidate_mask,
+    record_fields,
     select_candidates,
 )
 from od_grasp_planner.grasp_stability import boxes_overlap
@@ -20,6 +22,7 @@ from od_grasp_planner.robot_description import gripper_boxes
 from od_grasp_planner.scene_files import Scene, SceneObject, load_scene_file
 from od_grasp_planner.transforms import (
     angle_between,
+    make_transform,
     quaternion_to_matrix,
     rotation_about_axis,
 )
@@ -138,7 +141,9 @@ def test_aligned_box_test_is_the_separating_axis_test():
 
 def test_fast_records_equal_dataclass_records():
     pose = np.eye(4)
-    fast = _candidate_records(["mofang"], [3], [pose], [0.08], [0.5], [0.9], [1.2], 0.05)[0]
+    fields = record_fields("mofang", 3, 0.08, 0.5, 0.9, 0.05)
+    fast = _candidate_records([fields], [pose], [1.2])[0]
+    assert fields["world_from_grasp"] is None and fields["score"] == 0.0  # the fields are copied, not changed
     slow = GraspCandidate("mofang", 3, pose, 0.08, 0.5, 0.9, 1.2, 0.0, 0.05)
     assert type(fast) is GraspCandidate and vars(fast).keys() == vars(slow).keys()
     assert all(vars(fast)[k] is vars(slow)[k] or vars(fast)[k] == vars(slow)[k] for k in vars(slow))
@@ -213,3 +218,22 @@ def test_closing_region_bounding_spheres_skip_only_rows_the_exact_test_clears(ca
                                              obstacle_from_grasp[:, :3, :3], half)
         np.testing.assert_array_equal(closing_region_blocked(grasps, opening, others), exact)
         assert 0 < exact.sum() < len(rows)  # some rows blocked, some clear: the test can fail
+
+
+def test_angle_prefilter_keeps_every_grasp_the_mask_keeps(catalogue, database):
+    rng = np.random.default_rng(4)
+    params = CandidateParams()
+    dropped = 0
+    for name in catalogue.names:
+        grasps = database.for_object(name)
+        for _ in range(5):
+            q = rng.normal(size=4)
+            world_from_object = make_transform(quaternion_to_matrix(q / np.linalg.norm(q)),
+                                               np.array([rng.uniform(0.4, 0.9), rng.uniform(-0.3, 0.3), 0.6]))
+            world_from_grasp = world_from_object @ grasps.object_from_grasp
+            position = np.broadcast_to(world_from_object[:3, 3], (len(grasps), 3))
+            keep, _ = candidate_mask(world_from_grasp, grasps.opening_m, position, [], params)
+            rows = angle_prefilter(grasps.object_from_grasp[:, :3, 0], world_from_object, params)
+            assert set(np.flatnonzero(keep)) <= set(rows.tolist())
+            dropped += len(grasps) - len(rows)
+    assert dropped > 0
