@@ -25,6 +25,20 @@ from od_grasp_planner.obstruction_analysis import analyse_obstruction
 from od_grasp_planner.scene_files import Scene, load_scene_file
 from tests.conftest import published_scene_files
 
+# Where the digests were recorded: numpy's version and the SIMD targets its loops dispatch to
+# (OpenBLAS picks its kernels by the same CPU features). Elsewhere the last bits may differ with no
+# change of code, so the bit-for-bit tests skip and say why; the one-ulp test runs everywhere.
+RECORDED_ON = ("2.4.6", ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR"))
+
+
+def _platform() -> tuple[str, tuple[str, ...]]:
+    return np.__version__, tuple(np.show_config(mode="dicts")["SIMD Extensions"]["found"])
+
+
+bit_for_bit = pytest.mark.skipif(_platform() != RECORDED_ON, reason=(
+    f"digests recorded with numpy {RECORDED_ON[0]} on SIMD {'/'.join(RECORDED_ON[1])}; here "
+    f"{_platform()[0]} on {'/'.join(_platform()[1])}: compare old and new code in one process instead"))
+
 PUBLISHED_DIGEST = "a5102d70896455e3347aea8d22c54f06ed8c1f443d1ae99e5fcebcefb2abddab"
 RANDOM6_DIGEST = "e99ecaa6917eccb6027635525ef1639366bad524b89a165f421697e9e86e04bb"
 RANDOM20_DIGEST = "50d13d966b766ce77df3e371989a756190c2b01b7e94a4a424059377070a90de"  # without the matrix
@@ -64,16 +78,19 @@ def _random6(catalogue, seed: int = 5) -> list[Scene]:
     return scenes
 
 
+@bit_for_bit
 def test_published_scenes_give_todays_candidates_and_obstruction_bit_for_bit(catalogue, database):
     files = published_scene_files(3) + published_scene_files(4)
     scenes = [load_scene_file(p, catalogue) for p in files]
     assert _digest(scenes, catalogue, database) == PUBLISHED_DIGEST
 
 
+@bit_for_bit
 def test_random_piles_give_todays_candidates_and_obstruction_bit_for_bit(catalogue, database):
     assert _digest(_random6(catalogue), catalogue, database) == RANDOM6_DIGEST
 
 
+@bit_for_bit
 def test_twenty_object_piles_give_todays_candidates_and_obstruction_bit_for_bit(catalogue, database):
     """Candidates, OD, T(P) and the closing-region masks bit for bit. The matrix is not: 474c1f2's
     one BLAS product ran on two OpenBLAS threads at this size, and its last bits depended on the
