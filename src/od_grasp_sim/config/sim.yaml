@@ -1,10 +1,11 @@
 # od_grasp_sim core parameters (read by od_grasp_sim.sim_config.load_sim_config).
 # World frame = robot base frame (x forward, z up). Units in the comments. Every value here
 # equals the dataclass default; change a value here to override it.
-# Who reads what: sim_node uses every section (world: time step and solver iterations; its seed
+# Who reads what: sim_node uses every section but second_camera (world: time step and solver iterations; its seed
 # and gui come from sim_node.yaml); od-bench and the graph benchmark on perceived poses, and
-# od-perception-eval, use the camera and kinect_v1 sections. od-bench's and od-scenes' physics,
-# backend and drops stay the defaults (named generators: --generator), and od-bag capture uses
+# od-perception-eval, use the camera and kinect_v1 sections (od-perception-eval --second-view also
+# second_camera). od-bench's and od-scenes' physics, backend and drops stay the defaults (named
+# generators: --generator), and od-bag capture uses
 # the default camera, so that published figures and bags do not depend on this file.
 world:
   time_step_s: 0.004166666666666667  # physics step, s (1/240)
@@ -24,6 +25,16 @@ camera:                              # Kinect v1-like depth camera (TinyRenderer
   model: kinect_v1                   # kinect_v1: the error model below; ideal: rendered depth as it is
   exclude_robot: true                # callers drop the robot's pixels from the cloud
   seed: 0                            # seed of the noise generator
+
+second_camera:                       # a second fixed Kinect v1 for objects the first one cannot see (issue 18)
+  enabled: false                     # off: nothing fuses it by default (od-perception-eval --second-view always
+                                     # or on_doubt renders it whatever this says)
+  eye: [0.65, -0.6, 0.75]            # m, world frame: beside the table on the robot's right, 0.92 m from its centre,
+                                     # out of the arm's reach and looking across the first camera's view
+  target: [0.65, 0.0, 0.05]          # m, world frame, the table centre (as the first camera)
+  up: [0.0, 0.0, 1.0]
+  seed_offset: 1                     # its noise generator's seed = camera.seed + this
+  # image size, field of view, range, model and noise: those of `camera` and `kinect_v1`
 
 # Kinect v1 error model (od_grasp_sim.depth_noise; used when camera.model is kinect_v1). Sources:
 # [N] Nguyen, Izadi, Lovell 2012, Modeling Kinect sensor noise for improved 3D reconstruction and

@@ -141,6 +141,12 @@ class DepthCamera:
         u, v = np.meshgrid(np.arange(params.width), np.arange(params.height))
         self._rays = np.stack([(u - self.intrinsics.cx) / f, (v - self.intrinsics.cy) / f], axis=-1)
 
+    @property
+    def projector_position_m(self) -> np.ndarray:
+        """(3,) world position of the Kinect's IR projector: ``baseline_m`` along the optical +x axis
+        (depth_noise; also given for the ideal model, where nothing is shadowed)."""
+        return self.world_from_camera[:3, 3] + self.noise.baseline_m * self.world_from_camera[:3, 0]
+
     def capture_world(self, world) -> CameraFrame:
         """``capture`` of a BulletWorld, leaving out the robot's pixels when ``params.exclude_robot``."""
         robot = getattr(world, "robot", None)

@@ -13,9 +13,16 @@ ideal`` for the noiseless rendering; seeded with ``--seed``), or, with
   pose; "unknown" counts the obstacle boxes and the fitted primitives (clusters left unidentified);
 - position error (mm) = |t_est - t_true|; rotation error (deg) modulo the object's symmetry
   (symmetry.rotation_error_modulo_symmetry), over the correctly named objects in the scene;
-- time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time);
+- time_s: wall time of estimate_objects per scene (cpu_time_s: its process CPU time; with a
+  second view, of both runs when on_doubt fused after the first);
   estimate_objects runs open3d on one thread (determinism), and the CLI sets OMP_NUM_THREADS=1
   for the rest (numpy's BLAS) unless it is set.
+
+``--second-view always|on_doubt`` also captures sim.yaml's ``second_camera`` and fuses its cloud
+with the first (od_perception.view_fusion; on_doubt only when od_perception.second_view names a
+reason in the first view's result). "Visible" stays defined by the first view, so the figures
+compare with single-view runs; ``hidden_in_first_view`` counts the objects with fewer points there,
+``hidden_found`` those of them identified.
 
 The JSON summary names the camera (``camera``: model, geometry and, for kinect_v1, the error
 model's parameters). Exit status 0, or 2 for bad arguments.
@@ -50,8 +57,10 @@ from od_grasp_sim.scene_generation import generate_scene  # noqa: E402
 from od_grasp_sim.sim_config import load_sim_config  # noqa: E402
 from od_perception.perception_params import PerceptionParams, load_perception_params  # noqa: E402
 from od_perception.pose_estimation import PerceptionResult, estimate_objects  # noqa: E402
+from od_perception.second_view import second_view_reasons  # noqa: E402
 from od_perception.symmetry import rotation_error_modulo_symmetry  # noqa: E402
 from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene  # noqa: E402
+from od_perception.view_fusion import CameraView  # noqa: E402
 
 LOG = logging.getLogger("od_grasp_sim.perception_eval")
 
@@ -64,14 +73,19 @@ def _synthetic_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.ra
     for k in range(args.scenes):
         scene = random_table_scene(catalogue, args.objects, rng)
         cloud = render_scene(scene, catalogue, camera, seed=args.seed * 1000 + k)
-        yield scene, cloud.points_world, cloud.visible_point_counts(), cloud.camera_position
+        yield scene, cloud.points_world, cloud.visible_point_counts(), cloud.camera_position, []
 
 
 def _bullet_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.random.Generator,
                    camera_info: dict) -> Iterator[tuple]:
     config = load_sim_config(args.sim_config)
-    camera = config.make_camera(seed=args.seed, **({"model": args.camera_model} if args.camera_model else {}))
+    model = {"model": args.camera_model} if args.camera_model else {}
+    camera = config.make_camera(seed=args.seed, **model)
     camera_info.update(_camera_description(camera))
+    second = config.make_second_camera(seed=args.seed, **model) if args.second_view != "off" else None
+    if second is not None:
+        camera_info["second_camera"] = {"eye": second.params.eye, "target": second.params.target,
+                                        "up": second.params.up, "seed": second.params.seed}
     world = BulletWorld(catalogue, gui=False, seed=args.seed, with_robot=False)
     try:
         for _ in range(args.scenes):
@@ -79,9 +93,35 @@ def _bullet_frames(catalogue: Catalogue, args: argparse.Namespace, rng: np.rando
             frame = camera.capture(world.client)
             ids = np.asarray(frame.point_body_ids)
             counts = np.array([int(np.sum(ids == world.object_body(o.name))) for o in scene.objects])
-            yield scene, np.asarray(frame.points_world, dtype=float), counts, frame.world_from_camera[:3, 3]
+            views = [second_view(second, second.capture(world.client))] if second is not None else []
+            yield scene, np.asarray(frame.points_world, dtype=float), counts, frame.world_from_camera[:3, 3], views
     finally:
         world.close()
+
+
+def second_view(camera, frame) -> CameraView:
+    """The perception view of a simulated camera's frame (world-frame points, its camera and
+    projector centres; a fixed camera, so its pose is never stale)."""
+    return CameraView(np.asarray(frame.points_world, dtype=float), frame.world_from_camera[:3, 3].copy(),
+                      camera.projector_position_m, name="second camera")
+
+
+def perceive(points: np.ndarray, catalogue: Catalogue, params: PerceptionParams, seed: int, camera: np.ndarray,
+             views: list[CameraView], policy: str) -> tuple[PerceptionResult, list[str], float]:
+    """estimate_objects with the second view per ``policy`` (off, always, or on_doubt: fused only
+    when second_view_reasons names a reason in the first view's result): the result, the reasons
+    (on_doubt) and the CPU time of all of it (s)."""
+    cpu = time.process_time()
+    if policy == "always" and views:
+        result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera, extra_views=views)
+        return result, [], time.process_time() - cpu
+    result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera)
+    reasons = second_view_reasons(result, catalogue, params) if policy == "on_doubt" and views else []
+    if reasons:
+        first_time = result.time_s
+        result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera, extra_views=views)
+        result.time_s += first_time
+    return result, reasons, time.process_time() - cpu
 
 
 def _camera_description(camera) -> dict:
@@ -119,6 +159,8 @@ def _errors(catalogue: Catalogue, scene: Scene, result: PerceptionResult, visibl
             reported.add(est.name)
     out["identified"] = len(seen & reported)
     out["missed"] = sorted(seen - reported)
+    out["hidden"] = sorted(set(truth) - seen)  # fewer than --min-visible-points points in the first view
+    out["hidden_found"] = sorted((set(truth) - seen) & reported)
     return out
 
 
@@ -135,11 +177,14 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
     frames = _bullet_frames if args.renderer == "bullet" else _synthetic_frames
     totals = {"objects": 0, "identified": 0, "false_ids": 0, "unknown": 0}
     pos, rot, times, cpu_times, per_scene, camera_info = [], [], [], [], [], {}
-    for k, (scene, points, visible, camera) in enumerate(frames(catalogue, args, rng, camera_info)):
-        cpu = time.process_time()
-        result = estimate_objects(points, catalogue, params, seed=args.seed, camera_position=camera)
-        cpu_times.append(time.process_time() - cpu)
+    fused_scenes = hidden = hidden_found = 0
+    for k, (scene, points, visible, camera, views) in enumerate(frames(catalogue, args, rng, camera_info)):
+        result, reasons, cpu = perceive(points, catalogue, params, args.seed, camera, views, args.second_view)
+        cpu_times.append(cpu)
+        fused_scenes += bool(views) and (args.second_view == "always" or bool(reasons))
         e = _errors(catalogue, scene, result, visible, args)
+        hidden += len(e["hidden"])
+        hidden_found += len(e["hidden_found"])
         for key in ("objects", "identified", "false_ids"):
             totals[key] += e[key]
         totals["unknown"] += len(result.unknown) + e["fitted"]  # obstacle boxes and fitted primitives
@@ -147,7 +192,8 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
         rot += e["rot_deg"]
         times.append(result.time_s)
         per_scene.append({"scene": k, "missed": e["missed"], "false_ids": e["false_ids"],
-                          "unknown": len(result.unknown) + e["fitted"], "warnings": result.warnings})
+                          "unknown": len(result.unknown) + e["fitted"], "warnings": result.warnings,
+                          "hidden": e["hidden"], "hidden_found": e["hidden_found"], "second_view_reasons": reasons})
     return {
         "renderer": args.renderer,
         "camera": camera_info,
@@ -161,6 +207,10 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
         "time_s": _stats(times),
         "cpu_time_s": _stats(cpu_times),
         "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+        "second_view": args.second_view,
+        "second_view_fused_scenes": fused_scenes,
+        "hidden_in_first_view": hidden,
+        "hidden_found": hidden_found,
         "per_scene": per_scene,
     }
 
@@ -181,6 +231,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--min-visible-points", type=int, default=50, help="an object with fewer points is hidden")
     ap.add_argument("--match-distance-m", type=float, default=0.03, help="farther estimates are false ids")
     ap.add_argument("--params", default=None, help="perception YAML (default: config/perception.yaml)")
+    ap.add_argument("--second-view", choices=("off", "always", "on_doubt"), default="off",
+                    help="fuse sim.yaml's second_camera: never (default), always, or when the first view's"
+                         " result leaves a doubt (od_perception.second_view); simulator only")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     return ap
 
@@ -195,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
         problems.append("--objects must be within 1..6")
     if args.noise_std_m < 0:
         problems.append("--noise-std-m must not be negative")
+    if args.second_view != "off" and args.renderer != "bullet":
+        problems.append("--second-view needs --renderer bullet (the simulator's second camera)")
     if args.noise_std_m > 0 and args.renderer == "bullet":
         problems.append("--noise-std-m is for --renderer synthetic; the simulator's camera noise is its model"
                         " (--camera-model, sim.yaml)")
@@ -216,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"visible objects {summary['objects']}, identified {summary['identified']}"
           f" ({100 * ident:.1f} %)" if ident is not None else "visible objects 0")
     print(f"false ids {summary['false_ids']}, unknown clusters {summary['unknown']}")
+    print(f"second view {args.second_view}: fused on {summary['second_view_fused_scenes']} scenes; objects hidden"
+          f" in the first view (< {args.min_visible_points} points) {summary['hidden_in_first_view']},"
+          f" found {summary['hidden_found']}")
     for key, unit in (("position_error_mm", "mm"), ("rotation_error_deg", "deg"), ("time_s", "s")):
         s = summary[key]
         print(f"{key}: median {s['median']} {unit}, p95 {s['p95']} {unit}")

@@ -35,11 +35,29 @@ class WorldParams:
 
 
 @dataclass(frozen=True)
+class SecondCameraParams:
+    """A second fixed depth camera for hidden objects: its own pose (world frame, metres), the rest
+    (image, range, model, noise) as ``camera``; its noise generator is seeded with the first
+    camera's seed + ``seed_offset``. ``enabled``: sim_node publishes it and od-bench's perceived loop
+    fuses it; od-perception-eval fuses it with ``--second-view`` whatever ``enabled`` says."""
+
+    enabled: bool = False
+    eye: tuple[float, float, float] = (0.65, -0.6, 0.75)
+    target: tuple[float, float, float] = (0.65, 0.0, 0.05)
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    seed_offset: int = 1
+
+    def __post_init__(self) -> None:
+        CameraParams(eye=self.eye, target=self.target, up=self.up)  # the same checks as the first camera's
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """All simulation parameters."""
 
     world: WorldParams = field(default_factory=WorldParams)
     camera: CameraParams = field(default_factory=CameraParams)
+    second_camera: SecondCameraParams = field(default_factory=SecondCameraParams)
     kinect_v1: KinectV1Params = field(default_factory=KinectV1Params)
     backend: BackendConfig = field(default_factory=BackendConfig)
     drop: DropParams = field(default_factory=DropParams)
@@ -54,9 +72,17 @@ class SimConfig:
         """The depth camera of these parameters (``overrides``: CameraParams fields, e.g. model="ideal")."""
         return DepthCamera(dataclasses.replace(self.camera, **overrides), self.kinect_v1)
 
+    def make_second_camera(self, **overrides) -> DepthCamera:
+        """The second camera (``second_camera``'s pose, ``camera``'s other parameters; ``overrides``:
+        CameraParams fields, e.g. model="ideal", seed=...; its seed is then offset too)."""
+        c = self.second_camera
+        first = dataclasses.replace(self.camera, **overrides)
+        return DepthCamera(dataclasses.replace(first, eye=c.eye, target=c.target, up=c.up,
+                                               seed=first.seed + c.seed_offset), self.kinect_v1)
 
-_SECTIONS = {"world": WorldParams, "camera": CameraParams, "kinect_v1": KinectV1Params, "backend": BackendConfig,
-             "drop": DropParams}
+
+_SECTIONS = {"world": WorldParams, "camera": CameraParams, "second_camera": SecondCameraParams,
+             "kinect_v1": KinectV1Params, "backend": BackendConfig, "drop": DropParams}
 
 
 def _coerce(default: object, value: object, allow_none: bool) -> tuple[object, str]:

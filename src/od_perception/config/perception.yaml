@@ -71,6 +71,9 @@ perception_node:
     # the results are bit for bit the same for any number: parallel_work.py). 1 in a process that
     # already keeps every core busy (the benchmark's workers).
     worker_threads: 2
+    # Views fused from several cameras (view_fusion.py): a view whose camera pose is older than this
+    # at the cloud's stamp is dropped with a warning (its points would land in the wrong place).
+    max_camera_pose_age_s: 1.0
     # Camera centre (world frame) for normal orientation and the free-space test, used when the
     # caller passes none (default: the simulator's camera, od_grasp_sim CameraParams.eye).
     camera_position_m: [0.25, 0.0, 0.85]

@@ -45,12 +45,17 @@ class ModelCloud:
     def visible_samples(
         self, world_from_object: np.ndarray, viewpoint: np.ndarray, stride: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame samples (K, 3) and normals (K, 3) facing ``viewpoint`` ((3,) world, metres);
-        ``stride`` > 1 takes every stride-th sample only."""
+        """World-frame samples (K, 3) and normals (K, 3) facing ``viewpoint`` ((3,) world, metres;
+        or (V, 3) viewpoints: the samples facing any of them); ``stride`` > 1 takes every stride-th
+        sample only."""
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
         pts = self.points[::stride] @ rot.T + t
         nrm = self.normals[::stride] @ rot.T
-        facing = np.einsum("ij,ij->i", nrm, np.asarray(viewpoint, dtype=float) - pts) > 0.0
+        viewpoint = np.asarray(viewpoint, dtype=float)
+        if viewpoint.ndim == 1:
+            facing = np.einsum("ij,ij->i", nrm, viewpoint - pts) > 0.0
+        else:
+            facing = np.any([np.einsum("ij,ij->i", nrm, v - pts) > 0.0 for v in viewpoint], axis=0)
         return pts[facing], nrm[facing]
 
 

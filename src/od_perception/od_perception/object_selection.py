@@ -61,6 +61,7 @@ from od_perception.perception_params import PerceptionParams
 from od_perception.pose_hypotheses import MAX_SINK_M, Hypothesis, lowest_height
 from od_perception.registration import refine_pose_icp
 from od_perception.symmetry import canonical_rotations, rotation_error_modulo_symmetry
+from od_perception.view_visibility import ViewVisibility
 from od_perception.visibility import RangeImage
 
 _ICP_SOURCE_DISTANCE_M = 0.02  # observed points farther from the initial surface are not registered
@@ -108,9 +109,12 @@ class HypothesisScorer:
         models: dict[str, ModelCloud],
         params: PerceptionParams,
         projector_image: RangeImage | None = None,
+        views: ViewVisibility | None = None,
     ):
         self.points = points
         self.projector_image = projector_image
+        # Every view's range images (view_visibility); by default the one camera (and projector) given.
+        self.views = views if views is not None else ViewVisibility([range_image], [projector_image])
         self.tree = cKDTree(points) if len(points) else None
         # Ranking looks at every second observed point only (counts scaled back).
         self.rank_index = np.arange(0, len(points), _RANKING_POINT_STRIDE)
@@ -148,8 +152,8 @@ class HypothesisScorer:
         n_in = int(inlier.sum())
         support = float(np.sum(1.0 - (dist[inlier] / p.inlier_distance_m) ** 2))
         rmse = float(np.sqrt(np.mean(dist[inlier] ** 2))) if n_in else np.inf
-        visible, normals = cloud.visible_samples(world_from_object, self.camera, stride)
-        cls = self.range_image.classify(visible, p.visibility_tolerance_m)
+        visible, normals = cloud.visible_samples(world_from_object, self.views.viewpoints, stride)
+        cls = self.views.classify(visible, normals, p.visibility_tolerance_m)
         below = self.table.height(visible) < -p.visibility_tolerance_m
         n_sup = int(np.sum((cls == 0) & ~below))
         free = (cls == 2) | ((cls == 3) & p.unobserved_is_free)
@@ -189,16 +193,9 @@ class HypothesisScorer:
         """(K,) mask of camera-facing samples (world frame) without a return that the sensor should
         have returned: lit by the projector and seen within _GRAZING_DEG of their normals (module
         docstring); none when ``unobserved_is_free`` (those count as free) or without a projector."""
-        unobserved = cls == 3
-        if self.params.unobserved_is_free or self.projector_image is None or not unobserved.any():
+        if self.params.unobserved_is_free:
             return np.zeros(len(samples), dtype=bool)
-        out = np.zeros(len(samples), dtype=bool)
-        pts, nrm = samples[unobserved], normals[unobserved]
-        view = self.camera - pts
-        steep = np.einsum("ij,ij->i", nrm, view) < np.cos(np.radians(_GRAZING_DEG)) * np.linalg.norm(view, axis=1)
-        lit = self.projector_image.classify(pts, self.params.visibility_tolerance_m) != 1
-        out[np.flatnonzero(unobserved)] = lit & ~steep
-        return out
+        return self.views.unseen(samples, normals, cls, self.params.visibility_tolerance_m, _GRAZING_DEG)
 
     def rank(self, name: str, poses: np.ndarray, stride: int) -> tuple[np.ndarray, list[np.ndarray]]:
         """Scores (M,) of model ``name`` at (M, 4, 4) poses, as ``evaluate`` with ``stride`` computes
@@ -229,9 +226,13 @@ class HypothesisScorer:
         rot_t = np.transpose(rot, (0, 2, 1))
         samples = np.matmul(cloud.points[::stride][None], rot_t) + t[:, None, :]
         normals = np.matmul(cloud.normals[::stride][None], rot_t)
-        facing = np.einsum("msi,msi->ms", normals, self.camera - samples) > 0.0
+        if len(self.views.cameras) == 1:
+            facing = np.einsum("msi,msi->ms", normals, self.camera - samples) > 0.0
+        else:
+            facing = np.any([np.einsum("msi,msi->ms", normals, c - samples) > 0.0 for c in self.views.positions],
+                            axis=0)
         visible, owner = samples[facing], np.nonzero(facing)[0]
-        cls = self.range_image.classify(visible, p.visibility_tolerance_m)
+        cls = self.views.classify(visible, normals[facing], p.visibility_tolerance_m)
         below = self.table.height(visible) < -p.visibility_tolerance_m
         free = ((cls == 2) | ((cls == 3) & p.unobserved_is_free)) & ~below
         violations = np.bincount(owner[free | below], minlength=m).astype(float)
@@ -289,7 +290,7 @@ class HypothesisScorer:
         idx = idx[~self.claimed[idx]]
         rot, t = world_from_object[:3, :3], world_from_object[:3, 3]
         idx = idx[self.models[name].distance((self.points[idx] - t) @ rot) < _ICP_SOURCE_DISTANCE_M]
-        return refine_pose_icp(self.models[name], self.points[idx], world_from_object, self.camera), idx
+        return refine_pose_icp(self.models[name], self.points[idx], world_from_object, self.views.viewpoints), idx
 
 
 @dataclass

@@ -70,6 +70,7 @@ class PerceptionParams:
     unknown_extend_to_table: bool = True
     unknown_fit_primitives: bool = False
     worker_threads: int = 2
+    max_camera_pose_age_s: float = 1.0
     camera_position_m: tuple[float, float, float] = (0.25, 0.0, 0.85)
     projector_position_m: tuple[float, float, float] = (0.25, -0.075, 0.85)
 

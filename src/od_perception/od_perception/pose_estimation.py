@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,14 +52,13 @@ import open3d as o3d
 from od_grasp_planner.object_catalogue import Catalogue
 from od_grasp_planner.scene_files import Scene, SceneObject
 from od_grasp_planner.transforms import matrix_to_pose, pose_to_matrix
-from od_perception.cloud_admission import PerceptionStatus, admit_cloud
+from od_perception.cloud_admission import PerceptionStatus
 from od_perception.cloud_preprocessing import (
     TablePlane,
     estimate_normals,
     fit_table_plane,
     nearest_neighbours,
     smooth_segments,
-    voxel_downsample,
 )
 from od_perception.object_models import model_clouds
 from od_perception.object_selection import HypothesisScorer, Selected, select_objects
@@ -74,6 +74,8 @@ from od_perception.selection_revision import (
 )
 from od_perception.symmetry import canonical_transform
 from od_perception.unknown_objects import fit_unknown
+from od_perception.view_fusion import AdmittedView, CameraView, admit_views
+from od_perception.view_visibility import ViewVisibility
 from od_perception.visibility import RangeImage
 
 _RESIDUAL_PASSES = 2  # re-segmentations of the unexplained points
@@ -137,6 +139,17 @@ def _for_noise(params: PerceptionParams, table_rms_m: float) -> PerceptionParams
                                segment_max_variation=params.low_noise_segment_max_variation)
 
 
+def _range_image_work(view: AdmittedView, table: TablePlane, params: PerceptionParams) -> list:
+    """The two jobs building a view's camera and projector range images (the latter None without
+    a projector) from its points above the table top."""
+    points = view.cloud.view
+    above = points[table.height(points) > -params.table_margin_m]
+    projector = view.projector_position_m
+    return [lambda: RangeImage(above, view.camera_position_m, params.visibility_cell_rad,
+                               params.visibility_slack_cells),
+            lambda: None if projector is None else RangeImage(above, projector, params.visibility_cell_rad)]
+
+
 def estimate_objects(
     points_world: np.ndarray,
     catalogue: Catalogue,
@@ -144,6 +157,7 @@ def estimate_objects(
     seed: int = 0,
     camera_position: np.ndarray | None = None,
     projector_position: np.ndarray | None = None,
+    extra_views: Sequence[CameraView] = (),
 ) -> PerceptionResult:
     """Recognise catalogue objects in a depth cloud.
 
@@ -155,6 +169,9 @@ def estimate_objects(
         camera_position: (3,) camera centre, world frame (default params.camera_position_m).
         projector_position: (3,) structured-light projector centre, world frame (default
             params.projector_position_m): where its light is blocked no return is expected.
+        extra_views: more views of the same table (view_fusion.CameraView: a second camera), fused
+            with this one in the world frame before segmentation; a bad view is dropped with a
+            warning and the result comes from the others.
     Returns:
         PerceptionResult; objects in acceptance order (best explained first).
     Raises:
@@ -178,13 +195,12 @@ def estimate_objects(
         result.time_s = time.perf_counter() - start
         return result
 
-    admitted = admit_cloud(points_world, params)
-    result.warnings += admitted.warnings
-    if admitted.status != PerceptionStatus.OK:
-        result.status = admitted.status
+    fused = admit_views([CameraView(points_world, camera, projector, name="view 1")] + list(extra_views), params)
+    result.warnings += fused.warnings
+    if fused.status != PerceptionStatus.OK:
+        result.status = fused.status
         return finish()
-    points, cropped = admitted.view, admitted.workspace
-    down = voxel_downsample(cropped, params.voxel_m)
+    down, viewpoints = fused.downsampled(params.voxel_m)
     table = fit_table_plane(down, params.table_top_z_m, params.table_search_height_m, params.table_distance_m,
                             params.table_min_inliers, params.table_max_tilt_deg)
     if table is None:
@@ -194,25 +210,26 @@ def estimate_objects(
         result.warnings.append("no table plane found: using the nominal table height")
         table = TablePlane(np.array([0.0, 0.0, 1.0]), -params.table_top_z_m, 0)
     params = _for_noise(params, table.inlier_rms(down, params.table_distance_m) if table.n_inliers else np.inf)
-    objects = down[table.height(down) > params.table_margin_m]
+    is_object = table.height(down) > params.table_margin_m
+    objects = down[is_object]
     if len(objects) < params.min_inliers:
         return finish()
     neighbours = nearest_neighbours(objects, max(params.normal_neighbours, _SEGMENT_NEIGHBOURS + 1),
                                     params.worker_threads)
-    normals, variation = estimate_normals(objects, camera, params.normal_neighbours, neighbours)
+    normals, variation = estimate_normals(objects, viewpoints[is_object], params.normal_neighbours, neighbours)
     segments = smooth_segments(objects, normals, variation, params.segment_radius_m, params.segment_max_angle_deg,
                                params.segment_max_variation, _SEGMENT_NEIGHBOURS, neighbours=neighbours)
-    # Free space is judged against everything the camera saw above the table top (also outside the
-    # workspace crop, within a wider box: admitted.view); what lies lower (the floor) cannot hide an
-    # object on it. The two range images and the guesses are independent: on threads (parallel_work).
-    above = points[table.height(points) > -params.table_margin_m]
-    hypotheses, camera_image, projector_image = ordered_map(lambda work: work(), (
-        lambda: generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
-                                    np.random.default_rng(seed)),
-        lambda: RangeImage(above, camera, params.visibility_cell_rad, params.visibility_slack_cells),
-        lambda: RangeImage(above, projector, params.visibility_cell_rad)), params.worker_threads)
-    scorer = HypothesisScorer(objects, camera_image, table, model_clouds(catalogue, params.model_spacing_m), params,
-                              projector_image)
+    # Free space is judged against everything each camera saw above the table top (also outside the
+    # workspace crop, within a wider box: the admitted view); what lies lower (the floor) cannot hide
+    # an object on it. The range images and the guesses are independent: on threads (parallel_work).
+    work = [lambda: generate_hypotheses(objects, normals, segments, catalogue, table.normal, table.offset, params,
+                                        np.random.default_rng(seed))]
+    for view in fused.views:
+        work += _range_image_work(view, table, params)
+    hypotheses, *images = ordered_map(lambda job: job(), work, params.worker_threads)
+    views = ViewVisibility(images[0::2], images[1::2])
+    scorer = HypothesisScorer(objects, views.cameras[0], table, model_clouds(catalogue, params.model_spacing_m),
+                              params, views.projectors[0], views)
     select_objects(scorer, hypotheses)
     for _ in range(_RESIDUAL_PASSES):
         if not explain_residual(objects, normals, scorer, catalogue, seed):
