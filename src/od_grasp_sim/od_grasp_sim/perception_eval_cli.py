@@ -44,7 +44,6 @@ import dataclasses  # noqa: E402
 import json  # noqa: E402
 import logging  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -56,8 +55,8 @@ from od_grasp_sim.bullet_world import BulletWorld  # noqa: E402
 from od_grasp_sim.scene_generation import generate_scene  # noqa: E402
 from od_grasp_sim.sim_config import load_sim_config  # noqa: E402
 from od_perception.perception_params import PerceptionParams, load_perception_params  # noqa: E402
-from od_perception.pose_estimation import PerceptionResult, estimate_objects  # noqa: E402
-from od_perception.second_view import second_view_reasons  # noqa: E402
+from od_perception.pose_estimation import PerceptionResult  # noqa: E402
+from od_perception.second_view import perceive_views  # noqa: E402
 from od_perception.symmetry import rotation_error_modulo_symmetry  # noqa: E402
 from od_perception.synthetic_clouds import CameraSpec, random_table_scene, render_scene  # noqa: E402
 from od_perception.view_fusion import CameraView  # noqa: E402
@@ -104,24 +103,6 @@ def second_view(camera, frame) -> CameraView:
     projector centres; a fixed camera, so its pose is never stale)."""
     return CameraView(np.asarray(frame.points_world, dtype=float), frame.world_from_camera[:3, 3].copy(),
                       camera.projector_position_m, name="second camera")
-
-
-def perceive(points: np.ndarray, catalogue: Catalogue, params: PerceptionParams, seed: int, camera: np.ndarray,
-             views: list[CameraView], policy: str) -> tuple[PerceptionResult, list[str], float]:
-    """estimate_objects with the second view per ``policy`` (off, always, or on_doubt: fused only
-    when second_view_reasons names a reason in the first view's result): the result, the reasons
-    (on_doubt) and the CPU time of all of it (s)."""
-    cpu = time.process_time()
-    if policy == "always" and views:
-        result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera, extra_views=views)
-        return result, [], time.process_time() - cpu
-    result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera)
-    reasons = second_view_reasons(result, catalogue, params) if policy == "on_doubt" and views else []
-    if reasons:
-        first_time = result.time_s
-        result = estimate_objects(points, catalogue, params, seed=seed, camera_position=camera, extra_views=views)
-        result.time_s += first_time
-    return result, reasons, time.process_time() - cpu
 
 
 def _camera_description(camera) -> dict:
@@ -179,7 +160,8 @@ def run_eval(args: argparse.Namespace, params: PerceptionParams) -> dict:
     pos, rot, times, cpu_times, per_scene, camera_info = [], [], [], [], [], {}
     fused_scenes = hidden = hidden_found = 0
     for k, (scene, points, visible, camera, views) in enumerate(frames(catalogue, args, rng, camera_info)):
-        result, reasons, cpu = perceive(points, catalogue, params, args.seed, camera, views, args.second_view)
+        result, reasons, cpu = perceive_views(points, catalogue, params, args.seed, camera, views,
+                                              args.second_view)
         cpu_times.append(cpu)
         fused_scenes += bool(views) and (args.second_view == "always" or bool(reasons))
         e = _errors(catalogue, scene, result, visible, args)

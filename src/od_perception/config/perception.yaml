@@ -74,9 +74,16 @@ perception_node:
     # Views fused from several cameras (view_fusion.py): a view whose camera pose is older than this
     # at the cloud's stamp is dropped with a warning (its points would land in the wrong place).
     max_camera_pose_age_s: 1.0
+    # ... and a view whose cloud was taken more than this before or after the first view's (the
+    # table may have changed in between): dropped with a warning.
+    max_view_offset_s: 0.5
     # Camera centre (world frame) for normal orientation and the free-space test, used when the
     # caller passes none (default: the simulator's camera, od_grasp_sim CameraParams.eye).
     camera_position_m: [0.25, 0.0, 0.85]
     # Structured-light projector centre (world frame): no return is expected where its light is
     # blocked (default: the simulator's Kinect v1 model, 7.5 cm to the camera's right = world -y).
     projector_position_m: [0.25, -0.075, 0.85]
+    # The second camera (od_grasp_sim sim.yaml second_camera, /camera2/depth/points): its centre and
+    # its projector's (7.5 cm along its optical x axis = world +x for that pose), world frame.
+    second_camera_position_m: [0.65, -0.6, 0.75]
+    second_projector_position_m: [0.725, -0.6, 0.75]

@@ -13,7 +13,8 @@ from pathlib import Path
 
 from od_grasp_planner.resources import read_config_yaml
 
-POSITION_PARAMS = ("camera_position_m", "projector_position_m")  # (x, y, z) world frame, metres
+POSITION_PARAMS = ("camera_position_m", "projector_position_m", "second_camera_position_m",
+                   "second_projector_position_m")  # (x, y, z) world frame, metres
 
 
 class PerceptionConfigError(ValueError):
@@ -71,8 +72,11 @@ class PerceptionParams:
     unknown_fit_primitives: bool = False
     worker_threads: int = 2
     max_camera_pose_age_s: float = 1.0
+    max_view_offset_s: float = 0.5
     camera_position_m: tuple[float, float, float] = (0.25, 0.0, 0.85)
     projector_position_m: tuple[float, float, float] = (0.25, -0.075, 0.85)
+    second_camera_position_m: tuple[float, float, float] = (0.65, -0.6, 0.75)
+    second_projector_position_m: tuple[float, float, float] = (0.725, -0.6, 0.75)
 
     def __post_init__(self) -> None:
         problems = validate_params(self)

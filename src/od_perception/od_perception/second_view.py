@@ -14,19 +14,29 @@ A first view's PerceptionResult asks for a second view (``second_view_reasons``)
 
 The reasons are sentences (empty: nothing suggests a hidden object). Geometry in the world frame,
 metres; no ROS.
+
+``perceive_views`` applies a policy: ``off`` (the first view only), ``always`` (every view fused,
+view_fusion), ``on_doubt`` (the first view, then all views fused when it leaves a reason above).
+The node and the evaluations use it, so they run the same code.
 """
 
 from __future__ import annotations
+
+import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from od_grasp_planner.object_catalogue import Catalogue, is_primitive_name
 from od_grasp_planner.transforms import pose_to_matrix
 from od_perception.perception_params import PerceptionParams
+from od_perception.pose_estimation import PerceptionResult, estimate_objects
 from od_perception.pose_hypotheses import lowest_height
+from od_perception.view_fusion import CameraView
 
 FLOATING_HEIGHT_M = 0.01
 SUPPORT_REACH_M = 0.02
+POLICIES = ("off", "always", "on_doubt")
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -76,3 +86,31 @@ def second_view_reasons(result, catalogue: Catalogue, params: PerceptionParams |
     if objects_left:
         reasons.append("the loop is about to stop with objects left")
     return reasons
+
+
+def perceive_views(points_world: np.ndarray, catalogue: Catalogue, params: PerceptionParams, seed: int,
+                   camera_position: np.ndarray | None, views: Sequence[CameraView], policy: str,
+                   objects_left: bool = False) -> tuple[PerceptionResult, list[str], float]:
+    """estimate_objects on the first view, with ``views`` fused per ``policy`` (module docstring).
+
+    Returns:
+        The result (time_s: of both runs when on_doubt fused after the first), the reasons that
+        made on_doubt fuse (empty otherwise) and the process CPU time of all of it (s).
+    Raises:
+        ValueError: an unknown policy (or what estimate_objects raises).
+    """
+    if policy not in POLICIES:
+        raise ValueError(f"second-view policy must be one of {', '.join(POLICIES)}, got {policy!r}")
+    cpu = time.process_time()
+    if policy == "always" and views:
+        result = estimate_objects(points_world, catalogue, params, seed=seed, camera_position=camera_position,
+                                  extra_views=views)
+        return result, [], time.process_time() - cpu
+    result = estimate_objects(points_world, catalogue, params, seed=seed, camera_position=camera_position)
+    reasons = second_view_reasons(result, catalogue, params, objects_left) if policy == "on_doubt" and views else []
+    if reasons:
+        first_time = result.time_s
+        result = estimate_objects(points_world, catalogue, params, seed=seed, camera_position=camera_position,
+                                  extra_views=views)
+        result.time_s += first_time
+    return result, reasons, time.process_time() - cpu

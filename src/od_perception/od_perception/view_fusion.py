@@ -3,11 +3,13 @@
 A view is a cloud (N, 3) in its own frame with the 4x4 pose ``world_from_cloud`` of that frame
 (None: the points are already in ``world``), the camera centre and optionally the structured-light
 projector centre (world frame, metres), and the age of the camera pose at the cloud's stamp
-(seconds; 0 for a fixed, calibrated camera). Each view is
+(seconds; 0 for a fixed, calibrated camera) and the offset of its cloud's stamp from the first
+view's (seconds). Each view is
 
 1. checked: a pose that is not a finite rigid transform (|R^T R - I| > 1e-6, det R < 0), a
-   non-finite camera or projector centre, or a pose older than ``max_camera_pose_age_s`` drops
-   that view with a warning naming it (a stale pose would put its points in the wrong place);
+   non-finite camera or projector centre, a pose older than ``max_camera_pose_age_s`` (it would
+   put the points in the wrong place) or a cloud more than ``max_view_offset_s`` from the first
+   view's (the table may have changed) drops that view with a warning naming it;
 2. transformed into ``world``: p_world = R p + t;
 3. admitted as a single cloud is (cloud_admission: empty, all NaN, too few points in the
    workspace, too large): a view that fails is dropped with a warning naming it and the reason.
@@ -48,6 +50,7 @@ class CameraView:
     world_from_cloud: np.ndarray | None = None
     pose_age_s: float = 0.0
     name: str = "camera"
+    stamp_offset_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -89,7 +92,7 @@ class FusedViews:
         return np.asarray(down.points), cameras[np.argmax(share[:, :len(self.views)], axis=1)]
 
 
-def _pose_problem(view: CameraView, max_age_s: float) -> str | None:
+def _pose_problem(view: CameraView, max_age_s: float, max_offset_s: float) -> str | None:
     camera = np.asarray(view.camera_position_m, dtype=float)
     if camera.shape != (3,) or not np.all(np.isfinite(camera)):
         return f"camera position is not three finite numbers: {view.camera_position_m!r}"
@@ -101,6 +104,9 @@ def _pose_problem(view: CameraView, max_age_s: float) -> str | None:
         return f"camera pose age must be a non-negative number of seconds, got {view.pose_age_s!r}"
     if view.pose_age_s > max_age_s:
         return f"stale camera pose: {view.pose_age_s:.2f} s older than the cloud (limit {max_age_s} s)"
+    if not abs(view.stamp_offset_s) <= max_offset_s:
+        return (f"stale cloud: taken {view.stamp_offset_s:+.2f} s from the first view's "
+                f"(limit {max_offset_s} s; the table may have changed)")
     if view.world_from_cloud is not None:
         t = np.asarray(view.world_from_cloud, dtype=float)
         if t.shape != (4, 4) or not np.all(np.isfinite(t)):
@@ -130,7 +136,7 @@ def admit_views(views: Sequence[CameraView], params: PerceptionParams) -> FusedV
     out = FusedViews()
     first_status = None
     for k, view in enumerate(views):
-        problem = _pose_problem(view, params.max_camera_pose_age_s)
+        problem = _pose_problem(view, params.max_camera_pose_age_s, params.max_view_offset_s)
         if problem is not None:
             out.warnings.append(f"view {view.name!r} dropped: {problem}")
             first_status = first_status or PerceptionStatus.NO_VALID_POINTS

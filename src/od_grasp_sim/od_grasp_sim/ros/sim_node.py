@@ -2,8 +2,10 @@
 
 Publishes /joint_states (arm joint_1..6 in rad, fingers in m of travel), /camera/depth/points
 (PointCloud2 in "world", sensor-data QoS; after each reset and motion, and on a timer when
-cloud_rate_hz > 0, only while someone subscribes) and /od/sim/ground_truth (ObjectPoseArray,
-latched) after each reset and motion, each stamped when it was captured. Serves
+cloud_rate_hz > 0, only while someone subscribes; with sim.yaml's second_camera enabled also
+/camera2/depth/points from the second camera, rendered in the same instant and stamped alike)
+and /od/sim/ground_truth (ObjectPoseArray, latched) after each reset and motion, each stamped
+when it was captured. Serves
 /od/sim/reset_scene and the action servers /arm/execute_trajectory and /gripper/command, whose
 results carry ``finished``, the time the goal's motion stopped: an observation stamped at or
 after it is fresh. One motion at a time; every pybullet call is made
@@ -59,6 +61,10 @@ class SimNode(Node):
         group = ReentrantCallbackGroup()
         self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
         self.cloud_pub = self.create_publisher(PointCloud2, "/camera/depth/points", qos_profile_sensor_data)
+        # sim.yaml second_camera.enabled: a second fixed camera on /camera2/depth/points, same stamp (issue 18).
+        self.cloud2_pub = self.create_publisher(PointCloud2, "/camera2/depth/points", qos_profile_sensor_data) \
+            if self.sim_config.second_camera.enabled else None
+        self._camera2 = None
         self.truth_pub = self.create_publisher(ObjectPoseArray, "/od/sim/ground_truth", LATCHED)
         timers = MutuallyExclusiveCallbackGroup()
         self.create_timer(1.0 / p.joint_state_rate_hz, self._publish_joint_state, callback_group=timers)
@@ -86,8 +92,14 @@ class SimNode(Node):
         with served.sim_lock:  # stamped at capture: nothing moves while the lock is held
             self._camera = self._camera or self.sim_config.make_camera()  # config/sim.yaml's camera
             image = self._camera.render(served.world.client, exclude_body_ids=(served.world.robot.body_id,))
+            second = self.cloud2_pub is not None and self.cloud2_pub.get_subscription_count() > 0
+            if second:
+                self._camera2 = self._camera2 or self.sim_config.make_second_camera()
+                image2 = self._camera2.render(served.world.client, exclude_body_ids=(served.world.robot.body_id,))
             stamp = self.get_clock().now().to_msg()
         frame = self._camera.measure(image)  # the noise model, outside the simulation lock
+        if second:  # first, so that a perception fusing both finds the second when the first arrives
+            self.cloud2_pub.publish(mc.points_to_cloud(self._camera2.measure(image2).points_world, stamp))
         self.cloud_pub.publish(mc.points_to_cloud(frame.points_world, stamp))
         if self.params.trim_heap_after_capture:
             trim_heap()

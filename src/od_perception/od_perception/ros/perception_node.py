@@ -13,6 +13,12 @@ PerceptionStatus is not OK) publishes an empty array with that status in ``statu
 ObjectPoseArray constants carry PerceptionStatus's numbers) and the warnings in ``message``, so a
 consumer tells "nothing could be seen" from an empty table (status OK, no objects); the executor
 waits for a fresh observation after each motion and re-observes on such a status.
+
+``second_view`` (off by default): ``always`` fuses the newest /camera2/depth/points (frame ``world``,
+a second fixed camera at ``second_camera_position_m``) with each cloud, ``on_doubt`` only when the
+first view's result leaves a doubt (od_perception.second_view). A missing, unreadable or stale
+second cloud (more than ``max_view_offset_s`` from the first) gives a warning and the first view's
+result.
 """
 
 from __future__ import annotations
@@ -35,14 +41,18 @@ from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.qos import LATCHED
 from od_interfaces_py.msg import ObjectPoseArray
 from od_perception.perception_params import PerceptionParams, params_from_mapping
-from od_perception.pose_estimation import PerceptionResult, PerceptionStatus, estimate_objects
+from od_perception.pose_estimation import PerceptionResult, PerceptionStatus
 from od_perception.ros.cloud_reading import CloudReadError, read_xyz
 from od_perception.ros.latest_only import LatestOnly
+from od_perception.ros.second_view_input import SECOND_CLOUD_TOPIC, SecondViewInput
+from od_perception.second_view import POLICIES, perceive_views
 
 CAMERA_PARAM = "camera_position_m"
 POSITION_DESCRIPTIONS = {
     CAMERA_PARAM: "camera optical centre in world (x, y, z), m: which surfaces it can see",
     "projector_position_m": "structured-light projector centre in world (x, y, z), m: where no return is expected",
+    "second_camera_position_m": "second camera's optical centre in world (x, y, z), m (/camera2/depth/points)",
+    "second_projector_position_m": "second camera's projector centre in world (x, y, z), m",
 }
 
 NODE_PARAMS = (
@@ -50,6 +60,8 @@ NODE_PARAMS = (
               choices=("continuous", "on_demand")),
     ParamSpec("max_cloud_age_s", 5.0, "a trigger refuses clouds older than this, s (0 = no limit)", (0.0, 3600.0)),
     ParamSpec("seed", 0, "seed of the RANSAC and registration steps", (0, 2**31 - 1)),
+    ParamSpec("second_view", "off", "fuse /camera2/depth/points: off, always, or on_doubt (when the first view"
+              " leaves an unexplained cluster or an object with nothing visible below)", choices=POLICIES),
 )
 
 
@@ -86,6 +98,9 @@ class PerceptionNode(Node):
         self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, qos_profile_sensor_data,
                                  callback_group=ReentrantCallbackGroup())
         self.create_service(Trigger, "/od/perception/trigger", self._on_trigger, callback_group=work)
+        self.second = SecondViewInput()
+        self.create_subscription(PointCloud2, SECOND_CLOUD_TOPIC, self.second.on_cloud, qos_profile_sensor_data,
+                                 callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"perception in {self.params.mode} mode on /camera/depth/points")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
@@ -124,7 +139,15 @@ class PerceptionNode(Node):
         except CloudReadError as exc:
             self.get_logger().warning(f"unreadable cloud: {exc}; nothing published")
             return None
-        result = estimate_objects(points, self.catalogue, self.perception, seed=self.params.seed)
+        views, why_not = [], None
+        if self.params.second_view != "off":
+            views, why_not = self.second.view_for(msg.header.stamp, self.perception)
+        result, reasons, _ = perceive_views(points, self.catalogue, self.perception, self.params.seed, None, views,
+                                            self.params.second_view)
+        if why_not:
+            result.warnings.insert(0, why_not)
+        if reasons:
+            self.get_logger().info("second view fused: " + "; ".join(reasons))
         for warning in result.warnings:
             self.get_logger().warning(warning)
         out = mc.scene_to_msg(result.to_scene(), self.catalogue, stamp=msg.header.stamp)
