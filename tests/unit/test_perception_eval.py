@@ -38,7 +38,7 @@ def test_bullet_renderer_one_scene_names_its_camera(capsys):
 
 
 @pytest.mark.parametrize("argv", [["--scenes", "0"], ["--objects", "7"], ["--noise-std-m", "-1"],
-                                  ["--noise-std-m", "0.001"]])
+                                  ["--noise-std-m", "0.001"], ["--second-view", "always", "--renderer", "synthetic"]])
 def test_bad_arguments_exit_2(argv, capsys):
     assert main(argv) == 2
     assert "od-perception-eval" in capsys.readouterr().err

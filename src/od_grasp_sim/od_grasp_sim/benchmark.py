@@ -30,7 +30,7 @@ from od_grasp_sim.fall_predictor import BulletFallPredictor
 from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, drop_params_for, generate_scene
 from od_grasp_sim.unknown_objects import GroundTruthJudge, UnknownTally
 
-OBSERVE_MODES = ("ground_truth", "perception")
+OBSERVE_MODES = ("ground_truth", "perception", "perception_two_views")
 _SCREENS: dict[int, FallScreen] = {}  # one private prediction world per catalogue, per process
 
 
@@ -79,19 +79,25 @@ def make_observer(world: BulletWorld, mode: str, seed: int, fit_primitives: bool
     catalogue; off by default, as in config/perception.yaml)."""
     if mode == "ground_truth":
         return world.object_poses
-    if mode != "perception":
+    if mode not in OBSERVE_MODES[1:]:
         raise ValueError(f"unknown observation mode {mode!r}; expected one of {OBSERVE_MODES}")
+    from od_grasp_sim.perception_eval_cli import second_view
     from od_grasp_sim.sim_config import load_sim_config
     from od_perception.perception_params import PerceptionParams
     from od_perception.pose_estimation import estimate_objects
 
     params = PerceptionParams(unknown_fit_primitives=fit_primitives)
-    camera = load_sim_config().make_camera()  # config/sim.yaml's camera (Kinect v1 model by default)
+    config = load_sim_config()
+    camera = config.make_camera()  # config/sim.yaml's camera (Kinect v1 model by default)
+    # perception_two_views: sim.yaml's second_camera too, fused with the first (issue 18)
+    second = config.make_second_camera() if mode == "perception_two_views" else None
     robot_ids = (world.robot.body_id,) if world.robot is not None else ()
 
     def observe() -> Scene:
         frame = camera.capture(world.client, exclude_body_ids=robot_ids)
-        return estimate_objects(frame.points_world, world.catalogue, params, seed=seed).to_scene()
+        views = [second_view(second, second.capture(world.client, robot_ids))] if second is not None else ()
+        return estimate_objects(frame.points_world, world.catalogue, params, seed=seed,
+                                extra_views=views).to_scene()
 
     return observe
 

@@ -38,7 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", nargs="+", default=["od", "gr"], choices=["od", "gr"])
     p.add_argument("--seed", type=int, default=0, help="seed of the random scenes and the planners")
     p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
-    p.add_argument("--observe", choices=OBSERVE_MODES, default="ground_truth", help="ground truth or perception")
+    p.add_argument("--observe", choices=OBSERVE_MODES, default="ground_truth",
+                   help="ground truth, perception (sim.yaml's camera), or perception_two_views (its second_camera"
+                        " fused too)")
     p.add_argument("--out", type=Path, help="output folder (resumes if it holds runs.jsonl)")
     p.add_argument("--taxonomy", type=Path, metavar="DIR",
                    help="print why each object was left in DIR/runs.jsonl (reasons per N, then per object) and exit")
