@@ -161,3 +161,9 @@ def test_trigger_rule_names_what_may_hide_an_object():
     assert "unexplained" in second_view_reasons(PerceptionResult([on_table], [cluster]), CAT)[0]
     assert second_view_reasons(PerceptionResult([on_table]), CAT, objects_left=True) == [
         "the loop is about to stop with objects left"]
+
+
+def test_more_views_than_can_be_fused_is_an_error(clouds):
+    first, second = clouds
+    with pytest.raises(ValueError, match="at most 3 views"):
+        estimate_objects(first.points_world, CAT, PARAMS, extra_views=[_second(second)] * 3)

@@ -1,7 +1,7 @@
 # od_grasp_sim core parameters (read by od_grasp_sim.sim_config.load_sim_config).
 # World frame = robot base frame (x forward, z up). Units in the comments. Every value here
 # equals the dataclass default; change a value here to override it.
-# Who reads what: sim_node uses every section but second_camera (world: time step and solver iterations; its seed
+# Who reads what: sim_node uses every section (world: time step and solver iterations; its seed
 # and gui come from sim_node.yaml); od-bench and the graph benchmark on perceived poses, and
 # od-perception-eval, use the camera and kinect_v1 sections (od-perception-eval --second-view also
 # second_camera). od-bench's and od-scenes' physics, backend and drops stay the defaults (named
@@ -27,8 +27,8 @@ camera:                              # Kinect v1-like depth camera (TinyRenderer
   seed: 0                            # seed of the noise generator
 
 second_camera:                       # a second fixed Kinect v1 for objects the first one cannot see (issue 18)
-  enabled: false                     # off: nothing fuses it by default (od-perception-eval --second-view always
-                                     # or on_doubt renders it whatever this says)
+  enabled: false                     # true: sim_node also publishes /camera2/depth/points (od-perception-eval
+                                     # --second-view and od-bench --observe perception_two_views render it anyway)
   eye: [0.65, -0.6, 0.75]            # m, world frame: beside the table on the robot's right, 0.92 m from its centre,
                                      # out of the arm's reach and looking across the first camera's view
   target: [0.65, 0.0, 0.05]          # m, world frame, the table centre (as the first camera)

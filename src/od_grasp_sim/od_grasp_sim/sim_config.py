@@ -38,8 +38,9 @@ class WorldParams:
 class SecondCameraParams:
     """A second fixed depth camera for hidden objects: its own pose (world frame, metres), the rest
     (image, range, model, noise) as ``camera``; its noise generator is seeded with the first
-    camera's seed + ``seed_offset``. ``enabled``: sim_node publishes it and od-bench's perceived loop
-    fuses it; od-perception-eval fuses it with ``--second-view`` whatever ``enabled`` says."""
+    camera's seed + ``seed_offset``. ``enabled``: sim_node publishes it on /camera2/depth/points;
+    od-perception-eval ``--second-view`` and od-bench ``--observe perception_two_views`` render it
+    whatever ``enabled`` says."""
 
     enabled: bool = False
     eye: tuple[float, float, float] = (0.65, -0.6, 0.75)

@@ -38,6 +38,7 @@ from od_perception.cloud_preprocessing import voxel_downsample
 from od_perception.perception_params import PerceptionParams
 
 _RIGID_TOLERANCE = 1e-6
+MAX_VIEWS = 3  # each view's share of a voxel travels in one colour channel (downsampled)
 
 
 @dataclass(frozen=True)
@@ -130,9 +131,11 @@ def admit_views(views: Sequence[CameraView], params: PerceptionParams) -> FusedV
     """Check, transform and admit every view (module docstring).
 
     Raises:
-        ValueError: the first view's points are not an (N, 3) array (as for a single cloud); a
-            later view of the wrong shape is dropped with a warning instead.
+        ValueError: more than MAX_VIEWS views, or the first view's points are not an (N, 3) array
+            (as for a single cloud); a later view of the wrong shape is dropped with a warning instead.
     """
+    if len(views) > MAX_VIEWS:
+        raise ValueError(f"at most {MAX_VIEWS} views can be fused, got {len(views)}")
     out = FusedViews()
     first_status = None
     for k, view in enumerate(views):
