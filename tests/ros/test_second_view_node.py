@@ -95,6 +95,10 @@ def test_a_stale_or_missing_second_cloud_gives_a_warning_and_the_first_views_res
     assert _names(node) == ["leshi", "wangwang"]
     assert any("stale cloud" in w and SECOND_CLOUD_TOPIC in w for w in node.warnings), node.warnings
     assert dataclasses.asdict(node.perception)["max_view_offset_s"] == 0.5
+    node.warnings.clear()
+    node.set_parameters([Parameter("second_view", value="on_doubt")])  # nothing in doubt: no second view wanted
+    node._process(mc.points_to_cloud(first, _stamp(100)))
+    assert _names(node) == ["leshi", "wangwang"] and node.warnings == []
 
 
 def test_sim_node_publishes_the_second_camera_on_its_topic_when_sim_yaml_enables_it(ros_context, client_node,

@@ -94,8 +94,9 @@ def perceive_views(points_world: np.ndarray, catalogue: Catalogue, params: Perce
     """estimate_objects on the first view, with ``views`` fused per ``policy`` (module docstring).
 
     Returns:
-        The result (time_s: of both runs when on_doubt fused after the first), the reasons that
-        made on_doubt fuse (empty otherwise) and the process CPU time of all of it (s).
+        The result (time_s: of both runs when on_doubt fused after the first), the reasons
+        on_doubt found in the first view (it fused when there were also ``views``; empty for the
+        other policies) and the process CPU time of all of it (s).
     Raises:
         ValueError: an unknown policy (or what estimate_objects raises).
     """
@@ -107,8 +108,8 @@ def perceive_views(points_world: np.ndarray, catalogue: Catalogue, params: Perce
                                   extra_views=views)
         return result, [], time.process_time() - cpu
     result = estimate_objects(points_world, catalogue, params, seed=seed, camera_position=camera_position)
-    reasons = second_view_reasons(result, catalogue, params, objects_left) if policy == "on_doubt" and views else []
-    if reasons:
+    reasons = second_view_reasons(result, catalogue, params, objects_left) if policy == "on_doubt" else []
+    if reasons and views:
         first_time = result.time_s
         result = estimate_objects(points_world, catalogue, params, seed=seed, camera_position=camera_position,
                                   extra_views=views)

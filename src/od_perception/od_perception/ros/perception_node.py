@@ -144,9 +144,9 @@ class PerceptionNode(Node):
             views, why_not = self.second.view_for(msg.header.stamp, self.perception)
         result, reasons, _ = perceive_views(points, self.catalogue, self.perception, self.params.seed, None, views,
                                             self.params.second_view)
-        if why_not:
+        if why_not and (self.params.second_view == "always" or reasons):  # a second view was wanted
             result.warnings.insert(0, why_not)
-        if reasons:
+        elif reasons:
             self.get_logger().info("second view fused: " + "; ".join(reasons))
         for warning in result.warnings:
             self.get_logger().warning(warning)
