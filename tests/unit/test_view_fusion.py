@@ -167,3 +167,29 @@ def test_more_views_than_can_be_fused_is_an_error(clouds):
     first, second = clouds
     with pytest.raises(ValueError, match="at most 3 views"):
         estimate_objects(first.points_world, CAT, PARAMS, extra_views=[_second(second)] * 3)
+
+
+_FUSE_IN_A_NEW_PROCESS = """
+import dataclasses, sys
+import numpy as np
+from od_perception.pose_estimation import estimate_objects
+from od_perception.synthetic_clouds import render_scene
+from tests.unit.test_view_fusion import CAT, FIRST, PARAMS, SCENE, SECOND, CameraView
+first, second = render_scene(SCENE, CAT, FIRST, seed=1), render_scene(SCENE, CAT, SECOND, seed=2)
+params = dataclasses.replace(PARAMS, worker_threads=int(sys.argv[1]))
+result = estimate_objects(first.points_world, CAT, params, camera_position=first.camera_position,
+                          extra_views=[CameraView(second.points_world, second.camera_position, name="view 2")])
+print(" ".join(o.name for o in result.objects), np.concatenate([o.pose for o in result.objects]).tobytes().hex())
+"""
+
+
+def test_fused_poses_are_bit_identical_in_separate_processes_with_any_number_of_threads():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    runs = [subprocess.run([sys.executable, "-c", _FUSE_IN_A_NEW_PROCESS, str(threads)], capture_output=True,
+                           text=True, cwd=root, check=True).stdout.strip().splitlines()[-1] for threads in (2, 1)]
+    assert len(runs[0].split()) == 4, runs[0]  # three names and the poses
+    assert runs[0] == runs[1]
