@@ -94,6 +94,12 @@ def test_a_stale_or_missing_second_cloud_gives_a_warning_and_the_first_views_res
     node._process(mc.points_to_cloud(first, _stamp(100)))
     assert _names(node) == ["leshi", "wangwang"]
     assert any("stale cloud" in w and SECOND_CLOUD_TOPIC in w for w in node.warnings), node.warnings
+    # The second cloud of the first one's capture is fused even when newer ones have arrived since.
+    node.warnings.clear()
+    for sec in (99, 100, 101, 102):
+        node.second.on_cloud(mc.points_to_cloud(second if sec == 100 else np.zeros((0, 3)), _stamp(sec)))
+    node._process(mc.points_to_cloud(first, _stamp(100)))
+    assert _names(node) == ["leshi", "mofang", "wangwang"] and node.warnings == []
     assert dataclasses.asdict(node.perception)["max_view_offset_s"] == 0.5
     node.warnings.clear()
     node.set_parameters([Parameter("second_view", value="on_doubt")])  # nothing in doubt: no second view wanted
