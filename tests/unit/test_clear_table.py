@@ -141,6 +141,25 @@ def test_a_cancel_during_a_motion_sends_no_further_command(context, planner):
 
 
 @pytest.mark.slow
+def test_the_raise_goes_up_beside_a_neighbour_the_held_object_touches(context, planner):
+    """make bench, random-5-13: tall binggan stands against wangwang. The raise of the held
+    wangwang was blocked at its first step (binggan touching it), silently skipped, and the carry
+    dragged binggan 14 cm sideways at the lift height: it toppled. The raise now leaves what it
+    touches at the start and goes straight up; binggan stands."""
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+    from od_grasp_sim.execution import BulletBackend
+
+    world, scene = prepare_world(SceneSpec(5, 13), context.catalogue, seed=0)
+    try:
+        result = clear_table(world.object_poses, BulletBackend(world), planner, "od", ClearTableParams(max_cycles=1))
+        after = world.object_poses()
+    finally:
+        world.close()
+    assert result.picked == ["wangwang"], result.message
+    assert fallen_objects(scene, after, exclude="wangwang") == []
+
+
+@pytest.mark.slow
 def test_fallen_objects_are_judged_on_the_judge_observer(context, planner):
     """A perception-like observer misses an object once, right after the first pick: judged on
     that observer it counts as fallen; judged on ground truth it does not, and it is still picked."""

@@ -8,7 +8,8 @@ plan_motion(request, model, configuration, motion) answers a planner_interface.M
   blocked, the same line ignoring what the hand touches at the start too (moving away along +z
   cannot push into those); refused below LIFT_MIN_FRACTION of the line.
 - RAISE: the tip straight up to the height distance_m (as far as reachable), the held object
-  attached; nothing to do when the tip is already that high.
+  attached, ignoring what the hand and the held object touch at the start; nothing to do when the
+  tip is already that high; refused below RAISE_MIN_FRACTION of the line.
 - BACK_OUT: the tip straight back along its approach axis (tip -x) by distance_m, ignoring what
   the hand touches now (the hand came in along this line); refused below BACK_OUT_MIN_FRACTION.
 The held object (RAISE, CARRY) is attached at ``attach_q`` with its pose in the request's scene.
@@ -35,6 +36,7 @@ from od_grasp_planner.scene_files import Scene
 from od_grasp_planner.trajectory import Trajectory, concatenate
 
 LIFT_MIN_FRACTION = 0.5
+RAISE_MIN_FRACTION = 0.5  # of the line from the lift height to the carry height
 BACK_OUT_MIN_FRACTION = 0.25
 JOINT_LIMIT_SLACK_RAD = 0.05
 
@@ -146,12 +148,22 @@ def _lift(request, q, model, configuration, motion) -> MotionResult:
 
 
 def _raise(request, q, model, configuration, motion) -> MotionResult:
+    """Straight up to the carry height. What the hand or the held object touches at the start is
+    left along the line (straight up, away from it). Without that, a held object touching a
+    neighbour blocked the raise at its first step, the raise was silently skipped, and the carry
+    swept the neighbour along at the lift height (random-5-13: the held can dragged a tall box
+    standing against it 14 cm sideways, and it toppled). A raise blocked below RAISE_MIN_FRACTION
+    is refused: the carry does not start low."""
     start = forward_kinematics(q)
     if start[2, 3] >= request.distance_m:
         return MotionResult(ErrorCode.NONE, "already at the height", None)
     end = start.copy()
     end[2, 3] = request.distance_m
-    up = plan_cartesian_line(q, start, end, model.validity_fn(request.opening_m))
+    touching = tuple({b for _, b in model.check(q, request.opening_m).pairs})
+    up = plan_cartesian_line(q, start, end, model.validity_fn(request.opening_m, touching))
+    if up.fraction < RAISE_MIN_FRACTION:
+        return MotionResult(ErrorCode.MOTION_BLOCKED, f"raise blocked after {up.fraction:.0%}: {up.reason}",
+                            None, up.fraction)
     return _timed(up.path, motion.carry_speed_fraction, up.fraction)
 
 
@@ -186,6 +198,8 @@ def plan_after_grasp(
     q = lift.trajectory.end if lift.trajectory is not None else q_grasp
     up = plan_motion(MotionRequest(MotionKind.RAISE, q, scene, distance_m=carry_height_m, **held), model,
                      configuration, motion)
+    if not up.success:
+        return motions, up
     q = up.trajectory.end if up.trajectory is not None else q
     carry = plan_motion(MotionRequest(MotionKind.CARRY, q, scene, **held), model, configuration, motion)
     if not carry.success:
