@@ -9,7 +9,7 @@ plan_motion(request, model, configuration, motion) answers a planner_interface.M
   cannot push into those); refused below LIFT_MIN_FRACTION of the line.
 - RAISE: the tip straight up to the height distance_m (as far as reachable), the held object
   attached, ignoring what the hand and the held object touch at the start; nothing to do when the
-  tip is already that high; refused below RAISE_MIN_FRACTION of the line.
+  tip is already that high.
 - BACK_OUT: the tip straight back along its approach axis (tip -x) by distance_m, ignoring what
   the hand touches now (the hand came in along this line); refused below BACK_OUT_MIN_FRACTION.
 The held object (RAISE, CARRY) is attached at ``attach_q`` with its pose in the request's scene.
@@ -36,7 +36,6 @@ from od_grasp_planner.scene_files import Scene
 from od_grasp_planner.trajectory import Trajectory, concatenate
 
 LIFT_MIN_FRACTION = 0.5
-RAISE_MIN_FRACTION = 0.5  # of the line from the lift height to the carry height
 BACK_OUT_MIN_FRACTION = 0.25
 JOINT_LIMIT_SLACK_RAD = 0.05
 
@@ -148,12 +147,13 @@ def _lift(request, q, model, configuration, motion) -> MotionResult:
 
 
 def _raise(request, q, model, configuration, motion) -> MotionResult:
-    """Straight up to the carry height. What the hand or the held object touches at the start is
-    left along the line (straight up, away from it). Without that, a held object touching a
-    neighbour blocked the raise at its first step, the raise was silently skipped, and the carry
-    swept the neighbour along at the lift height (random-5-13: the held can dragged a tall box
-    standing against it 14 cm sideways, and it toppled). A raise blocked below RAISE_MIN_FRACTION
-    is refused: the carry does not start low."""
+    """Straight up to the carry height, as far as the line is free (the carry starts where it
+    ends). What the hand or the held object touches at the start is left along the line (straight
+    up, away from it). Without that, a held object touching a neighbour blocked the raise at its
+    first step, and the carry swept the neighbour along at the lift height (random-5-13: the held
+    can dragged a tall box standing against it 14 cm sideways, and it toppled). Refusing a raise
+    blocked by something else was tried: on the published 3-object scenes GR then failed 4 grasps
+    it had delivered (each carried from where the raise stopped) and let 2 more objects fall."""
     start = forward_kinematics(q)
     if start[2, 3] >= request.distance_m:
         return MotionResult(ErrorCode.NONE, "already at the height", None)
@@ -161,9 +161,6 @@ def _raise(request, q, model, configuration, motion) -> MotionResult:
     end[2, 3] = request.distance_m
     touching = tuple({b for _, b in model.check(q, request.opening_m).pairs})
     up = plan_cartesian_line(q, start, end, model.validity_fn(request.opening_m, touching))
-    if up.fraction < RAISE_MIN_FRACTION:
-        return MotionResult(ErrorCode.MOTION_BLOCKED, f"raise blocked after {up.fraction:.0%}: {up.reason}",
-                            None, up.fraction)
     return _timed(up.path, motion.carry_speed_fraction, up.fraction)
 
 
