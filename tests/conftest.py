@@ -97,13 +97,9 @@ def ros_context():
     rclpy.try_shutdown()
 
 
-@pytest.fixture
-def client_node(ros_context):
-    """A test-side node spun by a MultiThreadedExecutor in a background thread."""
-    from rclpy.executors import MultiThreadedExecutor
-
-    node = ros_context.create_node(f"test_client_{os.getpid()}_{threading.get_ident() % 10000}")
-    executor = MultiThreadedExecutor(num_threads=2)
+def spun_in_background(node, executor):
+    """Generator for a fixture: ``node`` spun by ``executor`` in a daemon thread while the test runs;
+    afterwards the executor is shut down and the node destroyed."""
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
@@ -111,6 +107,15 @@ def client_node(ros_context):
     executor.shutdown(timeout_sec=2.0)
     thread.join(timeout=5.0)
     node.destroy_node()
+
+
+@pytest.fixture
+def client_node(ros_context):
+    """A test-side node spun by a MultiThreadedExecutor in a background thread."""
+    from rclpy.executors import MultiThreadedExecutor
+
+    node = ros_context.create_node(f"test_client_{os.getpid()}_{threading.get_ident() % 10000}")
+    yield from spun_in_background(node, MultiThreadedExecutor(num_threads=2))
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ warning and the first view's result."""
 from __future__ import annotations
 
 import dataclasses
-import threading
 import time
 
 import numpy as np
@@ -22,6 +21,7 @@ from od_grasp_planner.object_catalogue import load_catalogue  # noqa: E402
 from od_grasp_planner.ros import msg_conversions as mc  # noqa: E402
 from od_perception.ros.second_view_input import SECOND_CLOUD_TOPIC  # noqa: E402
 from od_perception.synthetic_clouds import render_scene  # noqa: E402
+from tests.conftest import spun_in_background  # noqa: E402
 from tests.unit.test_view_fusion import FIRST, SCENE, SECOND  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -47,14 +47,7 @@ def node(ros_context):
     warn = logger.warning
     node.get_logger = lambda: type("L", (), {"warning": lambda _s, m: (node.warnings.append(m), warn(m)),
                                              "info": lambda _s, m: logger.info(m)})()
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield node
-    executor.shutdown(timeout_sec=2.0)
-    thread.join(timeout=5.0)
-    node.destroy_node()
+    yield from spun_in_background(node, SingleThreadedExecutor())
 
 
 def _stamp(sec: int) -> Time:

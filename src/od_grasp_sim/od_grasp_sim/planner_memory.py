@@ -11,6 +11,7 @@ and the growth from call ``--warmup`` to the last, percent:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -53,8 +54,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def rss_kib_self() -> int:
-    import os
-
     return rss_kib(os.getpid()) or 0
 
 
