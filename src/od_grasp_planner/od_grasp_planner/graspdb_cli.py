@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_planner.grasp_database import (
     APPROACH_CLASSES,
     GraspDatabase,
@@ -30,6 +31,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:

@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_planner.object_catalogue import CatalogueError, load_catalogue
 from od_grasp_planner.pipeline import METHODS, PlannerContext, plan_table
 from od_grasp_planner.plan_types import STAGES, TablePlan
@@ -93,6 +94,7 @@ def _sequence_summary(plan: TablePlan) -> list[str]:
     return lines
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

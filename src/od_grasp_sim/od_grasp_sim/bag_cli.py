@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from od_grasp_planner.bag_files import STORAGES, BagError, check_new_bag, open_bag
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_planner.object_catalogue import CatalogueError, load_catalogue
 from od_grasp_planner.scene_files import SceneFormatError
 
@@ -107,6 +108,7 @@ def _reindex(args) -> int:
     return 0
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_sim.benchmark import OBSERVE_MODES, SceneSpec, run_scene
 from od_grasp_sim.benchmark_report import markdown_table, summarise, taxonomy_lines, taxonomy_table, write_plots
 from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, GENERATORS
@@ -133,6 +134,7 @@ def _print_taxonomy(directory: Path) -> int:
     return 0
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.taxonomy is not None:

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_planner.object_catalogue import CatalogueError, load_catalogue
 from od_grasp_planner.scene_files import load_scene_file, save_scene_file
 from od_grasp_sim.bullet_world import BulletWorld
@@ -60,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code (0 ok, 2 bad arguments or catalogue)."""
     logging.basicConfig(level=logging.INFO, format="%(message)s")

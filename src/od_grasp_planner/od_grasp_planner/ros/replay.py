@@ -25,6 +25,7 @@ from pathlib import Path
 
 from od_grasp_planner.bag_files import Bag, BagError, open_bag, scene_marks
 from od_grasp_planner.bag_types import CLOUD_TOPIC, JOINT_STATES_TOPIC, OBJECTS_TOPIC, stamp_to_ns
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 
 RESEND_S = 1.5
 OBJECTS_TIMEOUT_S = 60.0
@@ -201,6 +202,7 @@ def _run(args, bag: Bag) -> int:
                   + f"; total {time.perf_counter() - t0:.2f} s", file=sys.stderr)
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="od-replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", help="a bag with clouds (od-bag capture or record)")
