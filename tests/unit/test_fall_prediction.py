@@ -28,7 +28,7 @@ from od_grasp_planner.scene_files import Scene, parse_scene_text
 from od_grasp_planner.sequence_planning import plan_sequence
 from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BulletBackend
-from od_grasp_sim.fall_predictor import BulletFallPredictor
+from od_grasp_sim.fall_predictor import BulletFallPredictor, moved_farther, supported_by
 
 # Settled in pybullet: leshi (the tall can) leans 40 degrees against weiquan; taking weiquan away
 # drops it on the table.
@@ -282,3 +282,40 @@ def test_a_prediction_does_not_depend_on_the_predictions_before_it(context, pred
     again = predictor.predict(tipping, "weiquan", _STILL)
     assert (again.outcome, again.fallen, again.falls_anyway, again.disturbed_by, again.sim_time_s) == (
         first.outcome, first.fallen, first.falls_anyway, first.disturbed_by, first.sim_time_s)
+
+
+def test_what_the_target_holds_up_and_how_far_it_moved(context):
+    leaning = parse_scene_text(LEANING_PAIR, context.catalogue)
+    assert supported_by(leaning, "weiquan", context.catalogue) == ["leshi"]
+    assert supported_by(leaning, "leshi", context.catalogue) == []  # what leans holds nothing up
+    assert supported_by(leaning, "mofang", context.catalogue) == []  # not on the table
+    slid = Scene([leaning.get("weiquan"), dataclasses.replace(
+        leaning.get("leshi"), pose=leaning.get("leshi").pose + np.array([0.015, 0.015, 0, 0, 0, 0, 0]))])
+    assert moved_farther(leaning, slid, ["leshi"], 0.02) == ["leshi"]  # 21 mm
+    assert moved_farther(leaning, slid, ["leshi"], 0.025) == []
+    assert moved_farther(leaning, leaning.without("leshi"), ["leshi"], 0.02) == ["leshi"]  # gone
+    assert moved_farther(leaning, slid, ["weiquan"], 0.0) == []
+
+
+@pytest.mark.slow
+def test_a_pick_that_slides_what_leans_on_its_target_is_rejected(context):
+    """make bench, random-5-31: the long box (dingshuji) leans on mofang and wangwang and is out of
+    reach. The second grasp of mofang slid the box 57 mm in the private world, which the authors'
+    rule calls standing; in the robot's world the box dropped flat (31 mm) and fell. A pick that
+    moves what its target holds up by more than 2 cm is now a predicted fall: mofang is left for
+    later, wangwang goes first, and the box, then reachable, is picked."""
+    from od_grasp_sim.benchmark import SceneSpec, prepare_world
+
+    screen = FallScreen(BulletFallPredictor(context.catalogue))
+    context.pick_screen = screen
+    world, _scene = prepare_world(SceneSpec(5, 31), context.catalogue, seed=0)
+    try:
+        result = clear_table(world.object_poses, BulletBackend(world), InProcessPlanner(context), "od",
+                             judge=world.object_poses)
+    finally:
+        context.pick_screen = None
+        world.close()
+        screen.predictor.close()
+    assert result.fallen == [], result.message
+    rejected = [r for plan in result.plans for r in plan.rejected]
+    assert any(r.object_name == "mofang" and "dingshuji" in r.fallen for r in rejected)

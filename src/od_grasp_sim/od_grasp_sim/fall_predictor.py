@@ -17,7 +17,10 @@ Lean, for speed (<= 50 ms per prediction; see the README's "Fall prediction"):
   by up to (d - near_m) / REACH_BOUND_M radians of joint travel before clearance is asked again;
 - the table is settled first (``baseline_settle_s``, so poses a millimetre off do not count as a
   fall) and at the end only until every object is at rest (at most ``settle_s``).
-The authors' fallen rule (table_changes.fallen_objects) compares the settled baseline with the end.
+The authors' fallen rule (table_changes.fallen_objects) compares the settled baseline with the end;
+an object the target holds up (support_relations on the baseline) also falls when its centre moved
+more than ``supported_move_m`` (|c_end - c_baseline| > 0.02 m): the copy's coarse physics cannot
+tell where such an object comes to rest, only that it went.
 An object that moved more than ``disturbance_m`` is attributed to the stage during which it
 first did (``FallPrediction.disturbed_by``).
 
@@ -51,6 +54,7 @@ from od_grasp_planner.fall_prediction import (
 from od_grasp_planner.object_catalogue import Catalogue
 from od_grasp_planner.robot_description import FINGER_TRAVEL_M, MAX_OPENING_M
 from od_grasp_planner.scene_files import Scene, is_on_table
+from od_grasp_planner.support_relations import support_matrix
 from od_grasp_planner.table_changes import fallen_objects
 from od_grasp_planner.trajectory import time_parameterise
 from od_grasp_planner.transforms import matrix_to_pose, pose_to_matrix
@@ -58,6 +62,33 @@ from od_grasp_sim.bullet_world import BulletWorld
 from od_grasp_sim.execution import BackendConfig, BulletBackend
 
 REACH_BOUND_M = 1.0  # no robot point nor held object is farther than this from the base axis
+
+
+def supported_by(scene: Scene, target_name: str, catalogue: Catalogue) -> list[str]:
+    """Names of the objects of ``scene`` that ``target_name`` holds up (support_relations), in
+    scene order; none when the target or another object is not in the catalogue."""
+    if target_name not in scene.names:
+        return []
+    try:
+        s = support_matrix(scene, catalogue)
+    except KeyError:
+        return []
+    row = s[scene.names.index(target_name)]
+    return [name for name, held in zip(scene.names, row, strict=True) if held]
+
+
+def moved_farther(before: Scene, after: Scene, names: Sequence[str], limit_m: float) -> list[str]:
+    """Those of ``names`` whose centre is more than ``limit_m`` metres from where it was in
+    ``before`` (an object gone from ``after`` counts)."""
+    seen = {o.name: o.pose for o in after.objects}
+    moved = []
+    for name in names:
+        if name not in before.names:
+            continue
+        pose = seen.get(name)
+        if pose is None or np.linalg.norm(pose[:3] - before.get(name).pose[:3]) > limit_m:
+            moved.append(name)
+    return moved
 
 
 @dataclass(frozen=True)
@@ -73,6 +104,12 @@ class FallPredictorParams:
         rest_linear_m_s, rest_angular_rad_s: "at rest" below these speeds.
         goal_wait_s: after a simulated stage, time allowed to reach its last point.
         disturbance_m: an object that moved farther than this was disturbed.
+        supported_move_m: an object that the target holds up (support_relations: it rests on or
+            leans against the target) and that the pick moves farther than this is predicted
+            to fall, whatever the authors' rule says of its end pose. The private world's coarse
+            physics gets where such an object ends wrong by centimetres: in random-5-31 the long
+            box leaning on mofang slid 57 mm and stayed up in the copy, and dropped flat (31 mm)
+            in the robot's world. Objects the target does not hold up keep the authors' rule.
         idle_horizon_s: the table left alone this long after the baseline settle: what falls
             there falls whatever the pick (``falls_anyway``); the robot world's picks take
             several seconds, the predictor's stepped time is about 1.2 s per pick (median).
@@ -91,6 +128,7 @@ class FallPredictorParams:
     rest_angular_rad_s: float = 0.1
     goal_wait_s: float = 0.25
     disturbance_m: float = 0.005
+    supported_move_m: float = 0.02
     idle_horizon_s: float = 3.0
     backend: BackendConfig = field(default_factory=lambda: BackendConfig(
         stall_velocity_m_s=0.01, stall_time_s=0.05, gripper_timeout_s=1.0))
@@ -110,7 +148,7 @@ class BulletFallPredictor:
         self.world = self._new_world()
         self.backend = BulletBackend(self.world, config=self.params.backend)
         self._held: tuple[int, np.ndarray] | None = None  # (body id, tip_from_object)
-        self._idle: dict[bytes, frozenset[str]] = {}  # scene + start joints -> falls when left alone
+        self._idle: dict[bytes, tuple[Scene, Scene]] = {}  # scene + start joints -> settled, left alone
 
     def close(self) -> None:
         """Disconnect the private client."""
@@ -155,10 +193,11 @@ class BulletFallPredictor:
         self._settle(self.params.settle_s)
         self._note_disturbed(before, target_name, motions[-1].kind, disturbed)
         after = self.world.object_poses()
-        fallen = tuple(fallen_objects(before, after, exclude=target_name))
+        held_up = supported_by(before, target_name, self.catalogue)
+        fallen = tuple(self._fallen(before, after, target_name, held_up))
         self._drop_held()
         sim_s = self.world.sim_time_s
-        idle = self._idle_fallen(scene, motions) if fallen else frozenset()
+        idle = self._idle_fallen(scene, motions, target_name, held_up) if fallen else frozenset()
         anyway = tuple(n for n in fallen if n in idle)
         fallen = tuple(n for n in fallen if n not in idle)
         if fallen:
@@ -172,9 +211,18 @@ class BulletFallPredictor:
         return FallPrediction(outcome, fallen, {n: k for n, k in disturbed.items() if n in fallen or not fallen},
                               message, time.perf_counter() - t0, sim_s, anyway)
 
-    def _idle_fallen(self, scene: Scene, motions: Sequence[PickStage]) -> frozenset[str]:
-        """Objects of ``scene`` that fall when it is loaded and settled as for a prediction and then
-        left alone for ``idle_horizon_s`` (cached per scene and start joints)."""
+    def _fallen(self, before: Scene, after: Scene, target_name: str, held_up: Sequence[str]) -> list[str]:
+        """The authors' rule (the target excluded), and the objects in ``held_up`` that moved
+        farther than ``supported_move_m``, in scene order."""
+        fallen = set(fallen_objects(before, after, exclude=target_name))
+        fallen |= set(moved_farther(before, after, held_up, self.params.supported_move_m))
+        return [o.name for o in before.objects if o.name in fallen]
+
+    def _idle_fallen(self, scene: Scene, motions: Sequence[PickStage], target_name: str,
+                     held_up: Sequence[str]) -> frozenset[str]:
+        """Objects of ``scene`` that fall (``_fallen``, the target included in the authors' rule)
+        when it is loaded and settled as for a prediction and then left alone for
+        ``idle_horizon_s`` (the run cached per scene and start joints)."""
         first = next((s.path[0] for s in motions if s.path is not None and len(s.path)), np.zeros(0))
         key = np.concatenate([np.asarray([o.pose for o in scene.objects], dtype=float).ravel(),
                               np.asarray(first, dtype=float)]).tobytes() + "|".join(scene.names).encode()
@@ -183,8 +231,11 @@ class BulletFallPredictor:
             self.world.step(int(round(self.params.idle_horizon_s / self.world.time_step)))
             if len(self._idle) >= 16:
                 self._idle.clear()
-            self._idle[key] = frozenset(fallen_objects(before, self.world.object_poses()))
-        return self._idle[key]
+            self._idle[key] = (before, self.world.object_poses())
+        before, after = self._idle[key]
+        fallen = set(fallen_objects(before, after)) | set(moved_farther(before, after, held_up,
+                                                                         self.params.supported_move_m))
+        return frozenset(fallen - {target_name})
 
     # --- set-up ------------------------------------------------------------------------------
     def _load(self, scene: Scene, motions: Sequence[PickStage]) -> Scene:
