@@ -9,4 +9,5 @@ sim_node:
     cloud_rate_hz: 0.0         # extra periodic clouds, Hz (0 = none)
     goal_status_grace_s: 0.5   # a reset waits this long for a running clear-table goal's final status, s
     trim_heap_after_capture: true  # malloc_trim after each cloud: bounds the resident memory
+    action_result_timeout_s: 10.0  # a finished motion goal (its trajectory) is kept this long for a late result request, s
     gui: false                 # pybullet GUI (needs a display)

@@ -40,11 +40,13 @@ class MotionServers:
     """The two action servers of ``node`` on ``served`` (time_scale() read at each goal)."""
 
     def __init__(self, node: Node, served: ServedWorld, time_scale: Callable[[], float],
-                 publish_observations: Callable[[], None], callback_group=None):
+                 publish_observations: Callable[[], None], callback_group=None, result_timeout_s: float = 10.0):
         self.node, self.served, self.time_scale = node, served, time_scale
         self.publish_observations = publish_observations
+        # A finished goal (its request: the whole trajectory) is kept result_timeout_s for a late
+        # result request; rclpy's 900 s kept every trajectory of a 15-minute run in memory.
         accept = {"goal_callback": lambda _: GoalResponse.ACCEPT, "cancel_callback": lambda _: CancelResponse.ACCEPT,
-                  "callback_group": callback_group}
+                  "callback_group": callback_group, "result_timeout": max(1, round(result_timeout_s))}
         self.servers = [
             ActionServer(node, ExecuteTrajectory, "/arm/execute_trajectory", self._execute_trajectory, **accept),
             ActionServer(node, GripperCommand, "/gripper/command", self._gripper_command, **accept),

@@ -46,6 +46,10 @@ PARAMS = (
               "status (it may arrive after the goal's result), s", (0.0, 10.0)),
     ParamSpec("trim_heap_after_capture", True, "hand the freed heap back to the system after each cloud "
               "(glibc malloc_trim; about 12 % more CPU per capture): bounds sim_node's resident memory"),
+    ParamSpec("action_result_timeout_s", 10.0, "how long the motion action servers keep a finished goal (its "
+              "request, the whole trajectory, and its result) for a late result request, s (rclpy's default, "
+              "900 s, held about 100 KiB per 150-point trajectory: sim_node grew 13-19 % in 100-goal soaks)",
+              (1.0, 900.0), read_only=True),
     ParamSpec("gui", False, "open the pybullet GUI (needs a display)", read_only=True),
 )
 
@@ -75,7 +79,8 @@ class SimNode(Node):
             self, self.served, GoalActivity(self, "/od/clear_table", group), lambda: int(self.params.seed),
             lambda: self.params.goal_status_grace_s, self._publish_reset, callback_group=group)
         self.motion_servers = MotionServers(self, self.served, lambda: self.params.time_scale,
-                                            self._publish_observations, callback_group=group)
+                                            self._publish_observations, callback_group=group,
+                                            result_timeout_s=p.action_result_timeout_s)
         if p.num_objects > 0:
             self.served.drop(int(p.num_objects), int(p.seed))
         self._publish_observations()
