@@ -13,7 +13,14 @@ from od_grasp_planner.pipeline import PlannerContext, PlannerParams, plan_table
 from od_grasp_planner.robot_description import HOME_JOINTS
 from od_grasp_planner.scene_files import parse_scene_text
 from od_grasp_sim.bullet_world import BulletWorld
-from od_grasp_sim.fall_prediction_audit import capture, copy_world, execute_in_copy, idle_fallen, summary
+from od_grasp_sim.fall_prediction_audit import (
+    capture,
+    copy_world,
+    execute_in_copy,
+    idle_fallen,
+    idle_in_place,
+    summary,
+)
 
 from .test_fall_prediction import LEANING_PAIR, TIPPING
 
@@ -80,3 +87,28 @@ def test_the_summary_counts_verdicts_and_motions():
     s = summary(scenes)
     assert s["rejections"] == {"true": 1, "falls_anyway": 1, "false": 1} and s["rejections_total"] == 3
     assert s["true_rejection_motions"] == {"lift": 1} and s["fell_unpredicted_motions"] == {"carry": 1}
+
+
+def test_the_table_left_alone_in_place_is_put_back_exactly(context):
+    """The idle replay in the robot's own world (saveState / restoreState) finds what falls alone
+    and leaves the world as if it had not run: stepping on gives the same poses bit for bit."""
+    scene = parse_scene_text(TIPPING, context.catalogue)
+    worlds = []
+    for _ in range(2):
+        world = BulletWorld(context.catalogue)
+        world.set_joint_positions(HOME_JOINTS)
+        world.load_scene(scene)
+        world.step(10)
+        worlds.append(world)
+    try:
+        replayed, plain = worlds
+        t = replayed.sim_time_s
+        assert idle_in_place(replayed, 2.0) == ["leshi"]
+        assert replayed.sim_time_s == t
+        for world in worlds:
+            world.step(240)
+        for name in scene.names:
+            np.testing.assert_array_equal(replayed.object_pose(name), plain.object_pose(name))
+    finally:
+        for world in worlds:
+            world.close()

@@ -16,8 +16,12 @@ Every pick the screen let through and that made something fall (a false negative
 picks were all predicted safe) is traced to the motion that first moved the victim by more than
 ``DISTURBANCE_M``: the loop's stages as its feedback announces them (open, pregrasp, approach,
 close, lift, verify, carry = raise + carry, release, home), from ground-truth poses taken at
-each announcement; it is also replayed idle from a copy taken at the start of its cycle
-(``falls_anyway`` when the victim falls there too).
+each announcement; the robot's world is also left alone for ``IDLE_HORIZON_S`` at the start of
+every cycle, in place (``p.saveState`` before, ``p.restoreState`` after: the same bodies and the
+same contact points, so the loop goes on exactly as without it), and a victim that falls there
+too ``falls_anyway``. A copy built from poses is not enough for that: a pile can stand on the
+contact state Bullet carries from step to step and fall when rebuilt from its poses alone
+(README, Method notes: the random drops).
 
     python -m od_grasp_sim.fall_prediction_audit --objects 5 6 --scenes 20 --seed 0 --json audit.json
 
@@ -52,6 +56,7 @@ from od_grasp_sim.execution import BulletBackend
 from od_grasp_sim.fall_predictor import BulletFallPredictor, FallPredictorParams
 
 DISTURBANCE_M = 0.005  # a victim "moved" once it is this far from where the cycle found it
+IDLE_HORIZON_S = 10.0  # each cycle's table left alone this long (a pick takes 5-9 s of simulated time)
 
 
 @dataclass(frozen=True)
@@ -89,15 +94,18 @@ class StageTracker:
     """The loop's feedback: ground-truth poses at every stage announcement, per cycle, so that a
     fall found after the cycle can be traced to the motion that first moved its victim."""
 
-    def __init__(self, world: BulletWorld):
-        self.world = world
+    def __init__(self, world: BulletWorld, idle_horizon_s: float = 0.0):
+        self.world, self.idle_horizon_s = world, idle_horizon_s
         self.marks: dict[int, list[tuple[str, Scene]]] = {}
         self.starts: dict[int, tuple[WorldState, float]] = {}
+        self.idle: dict[int, list[str]] = {}  # per cycle: what falls with the table left alone from its start
         self.targets: dict[int, str] = {}
 
     def __call__(self, stage, name, picked, cycle, message, code) -> None:
         if stage == "plan" and cycle not in self.starts:
             self.starts[cycle] = (capture(self.world), self.world.sim_time_s)
+            if self.idle_horizon_s > 0:
+                self.idle[cycle] = idle_in_place(self.world, self.idle_horizon_s)
         if name and stage != "home":
             self.targets.setdefault(cycle, name)
         marks = self.marks.setdefault(cycle, [])
@@ -126,6 +134,21 @@ def idle_fallen(state: WorldState, catalogue, duration_s: float, before: Scene, 
         return fallen_objects(before, world.object_poses(), exclude=exclude)
     finally:
         world.close()
+
+
+def idle_in_place(world: BulletWorld, duration_s: float, exclude: str = "") -> list[str]:
+    """Objects that fall when ``world`` is left alone for ``duration_s`` (arm held), judged from its
+    poses now; the world is then put back exactly as it was (saveState / restoreState in its own
+    client, contacts included; its clock too). Nothing may be held (no grasp constraint)."""
+    before, t0 = world.object_poses(), world.sim_time_s
+    state = p.saveState(physicsClientId=world.client)
+    try:
+        world.step(int(round(duration_s / world.time_step)))
+        return fallen_objects(before, world.object_poses(), exclude=exclude)
+    finally:
+        p.restoreState(stateId=state, physicsClientId=world.client)
+        p.removeState(state, physicsClientId=world.client)
+        world.sim_time_s = t0
 
 
 def execute_in_copy(state: WorldState, context: PlannerContext, scene: Scene, plan: TablePlan,
@@ -200,7 +223,7 @@ def audit_scene(spec: SceneSpec, context: PlannerContext, screen: FallScreen, se
     world, _scene = prepare_world(spec, context.catalogue, seed)
     try:
         audit = AuditScreen(screen, world, context, loop, others)
-        tracker = StageTracker(world)
+        tracker = StageTracker(world, IDLE_HORIZON_S)
         cycle_fallen: list[tuple[int, list[str], Scene, str]] = []
         judged = {"scene": world.object_poses()}
 
@@ -224,10 +247,7 @@ def audit_scene(spec: SceneSpec, context: PlannerContext, screen: FallScreen, se
                              feedback=tracker, judge=judge)
         negatives = []
         for cycle, victims, end, target in cycle_fallen:
-            state, t0 = tracker.starts[cycle]
-            t_end = tracker.starts.get(cycle + 1, (None, world.sim_time_s))[1]
-            start_scene = tracker.marks[cycle][0][1]
-            idle = idle_fallen(state, context.catalogue, t_end - t0, start_scene, "")
+            idle = tracker.idle.get(cycle, [])
             negatives += [{"cycle": cycle, "target": target, "victim": v, "first_motion":
                            tracker.first_motion(cycle, v, end), "falls_anyway": v in idle} for v in victims]
     finally:
