@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanClearTable.srv"
   "srv/ResetScene.srv"
   "srv/PlanMotion.srv"
+  "srv/LookAgain.srv"
   "action/ExecuteTrajectory.action"
   "action/GripperCommand.action"
   "action/ClearTable.action"

@@ -21,7 +21,6 @@ from od_grasp_planner.object_catalogue import load_catalogue  # noqa: E402
 from od_grasp_planner.ros import msg_conversions as mc  # noqa: E402
 from od_perception.ros.second_view_input import SECOND_CLOUD_TOPIC  # noqa: E402
 from od_perception.synthetic_clouds import render_scene  # noqa: E402
-from tests.conftest import spun_in_background  # noqa: E402
 from tests.unit.test_view_fusion import FIRST, SCENE, SECOND  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -35,19 +34,8 @@ def clouds():
 
 
 @pytest.fixture
-def node(ros_context):
-    from rclpy.executors import SingleThreadedExecutor
-
-    from od_perception.ros.perception_node import PerceptionNode
-
-    node = PerceptionNode()
-    node.published, node.warnings = [], []
-    node.objects_pub.publish = node.published.append
-    logger = node.get_logger()
-    warn = logger.warning
-    node.get_logger = lambda: type("L", (), {"warning": lambda _s, m: (node.warnings.append(m), warn(m)),
-                                             "info": lambda _s, m: logger.info(m)})()
-    yield from spun_in_background(node, SingleThreadedExecutor())
+def node(perception_node):
+    return perception_node
 
 
 def _stamp(sec: int) -> Time:

@@ -11,3 +11,4 @@ executor_node:
     plan_timeout_s: 60.0          # deadline for an answer of planner_node's services, s
     replan: always                # always (the paper's loop) or on_change (execute the whole-table plan, replan on change)
     change_tolerance_m: 0.01      # on_change: largest distance of an object from its predicted position, m
+    look_again_timeout_s: 30.0    # perception: before stopping with objects left, wait this long for a look with every camera, s (0 = never)

@@ -22,7 +22,11 @@ the next grasp on every observation. "on_change" asks once for the whole-table p
 (Planner.plan_sequence) and executes its picks one after the other, with their planned lift and
 carry, while each re-observation matches the prediction (the table before minus the picked
 object, every object within change_tolerance_m of its predicted position, none new, none gone);
-a failed grasp or a departing observation discards the rest of the sequence and replans. The
+a failed grasp or a departing observation discards the rest of the sequence and replans.
+
+Looking again (issue 18, ``look_again``): when no feasible grasp remains while objects are left, the
+loop asks once for another look at the table (perception fused with a second camera) and, when that
+look shows a table other than the one it planned on, plans on it before giving up. The
 robot is reached only through RobotBackend (robot_interface.py), so the same loop drives the
 in-process pybullet backend and the ROS action clients of the executor node.
 """
@@ -126,8 +130,9 @@ class _Run:
     """State of one clear-table run: the stages, each returning a StageOutcome."""
 
     def __init__(self, observe, backend: RobotBackend, planner: Planner, method: str, params: ClearTableParams,
-                 feedback, should_cancel, judge=None):
+                 feedback, should_cancel, judge=None, look_again=None):
         self.observe, self.backend, self.planner, self.method = observe, backend, planner, method
+        self.look_again = look_again
         self.params, self.feedback, self.should_cancel, self.judge = params, feedback, should_cancel, judge
         self.result = ClearTableResult()
         self.cycle = 0
@@ -279,6 +284,16 @@ class _Run:
             r.planning_timings_s[k] = r.planning_timings_s.get(k, 0.0) + v
         return plan
 
+    def look_and_replan(self, scene: Scene, plan: TablePlan) -> tuple[Scene, TablePlan]:
+        """Nothing feasible with objects left: look again and plan on that look when it differs from
+        ``scene`` (other names, or an object moved by more than change_tolerance_m); else as given."""
+        self.say("observe", "", f"nothing feasible with {len(scene.objects)} objects left: looking again")
+        again = self.look_again()
+        if again is None or (matches_prediction(again, scene, self.params.change_tolerance_m)
+                             and len(again.unknown) == len(scene.unknown)):
+            return scene, plan
+        return again, self.plan(again)
+
     def run(self) -> ClearTableResult:
         r = self.result
         t_start = time.perf_counter()
@@ -297,6 +312,8 @@ class _Run:
                 break
             self.cycle += 1
             plan = self.plan(scene)
+            if not plan.success and self.look_again is not None:
+                scene, plan = self.look_and_replan(scene, plan)
             if not plan.success:
                 self.end(plan.code, f"nothing reachable: {plan.reason}", scene.names)
                 break
@@ -347,6 +364,7 @@ def clear_table(
     feedback: Feedback | None = None,
     should_cancel: Callable[[], bool] | None = None,
     judge: Observer | None = None,
+    look_again: Callable[[], Scene | None] | None = None,
 ) -> ClearTableResult:
     """Clear the table (see the module docstring).
 
@@ -361,6 +379,8 @@ def clear_table(
         judge: (default: ``observe``) the observations the fallen-object rule compares; the
             benchmark passes the simulator's ground truth when the loop itself runs on perceived
             poses, so that an object perception misses for a moment is not counted as fallen.
+        look_again: () -> Scene or None (no other look to be had), called when no feasible grasp
+            remains while objects are left (module docstring); None: the loop stops there.
     Returns:
         ClearTableResult with its ErrorCode (NONE when the table was cleared).
     Raises:
@@ -372,7 +392,8 @@ def clear_table(
         raise ValueError(f"unknown method {method!r}; expected 'od' or 'gr'")
     if params is not None and params.replan not in REPLAN_MODES:
         raise ValueError(f"unknown replan mode {params.replan!r}; expected one of {', '.join(REPLAN_MODES)}")
-    run = _Run(observe, backend, planner, method, params or ClearTableParams(), feedback, should_cancel, judge)
+    run = _Run(observe, backend, planner, method, params or ClearTableParams(), feedback, should_cancel, judge,
+               look_again)
     try:
         return run.run()
     except Exception as exc:  # what was done so far reaches the caller in every ending

@@ -30,7 +30,7 @@ from od_grasp_sim.fall_predictor import BulletFallPredictor
 from od_grasp_sim.scene_generation import DEFAULT_GENERATOR, drop_params_for, generate_scene
 from od_grasp_sim.unknown_objects import GroundTruthJudge, UnknownTally
 
-OBSERVE_MODES = ("ground_truth", "perception", "perception_two_views")
+OBSERVE_MODES = ("ground_truth", "perception", "perception_two_views", "perception_on_doubt")
 _SCREENS: dict[int, FallScreen] = {}  # one private prediction world per catalogue, per process
 
 
@@ -76,7 +76,9 @@ def prepare_world(spec: SceneSpec, catalogue: Catalogue, seed: int) -> tuple[Bul
 def make_observer(world: BulletWorld, mode: str, seed: int, fit_primitives: bool = False):
     """observe() -> Scene from ground truth, or from the simulated depth camera + perception
     (``fit_primitives``: unknown clusters fitted as objects, for tables with objects outside the
-    catalogue; off by default, as in config/perception.yaml)."""
+    catalogue; off by default, as in config/perception.yaml). ``perception_on_doubt``: the second
+    camera fused when the first view leaves a doubt (od_perception.second_view), and the observer
+    has ``look_again()``, the fused look the loop asks for before it stops with objects left."""
     if mode == "ground_truth":
         return world.object_poses
     if mode not in OBSERVE_MODES[1:]:
@@ -84,21 +86,32 @@ def make_observer(world: BulletWorld, mode: str, seed: int, fit_primitives: bool
     from od_grasp_sim.perception_eval_cli import second_view
     from od_grasp_sim.sim_config import load_sim_config
     from od_perception.perception_params import PerceptionParams
-    from od_perception.pose_estimation import estimate_objects
+    from od_perception.second_view import perceive_views
 
     params = PerceptionParams(unknown_fit_primitives=fit_primitives)
     config = load_sim_config()
     camera = config.make_camera()  # config/sim.yaml's camera (Kinect v1 model by default)
-    # perception_two_views: sim.yaml's second_camera too, fused with the first (issue 18)
-    second = config.make_second_camera() if mode == "perception_two_views" else None
+    # perception_two_views / _on_doubt: sim.yaml's second_camera too, fused with the first (issue 18)
+    second = config.make_second_camera() if mode != "perception" else None
+    policy = {"perception": "off", "perception_two_views": "always"}.get(mode, "on_doubt")
     robot_ids = (world.robot.body_id,) if world.robot is not None else ()
 
-    def observe() -> Scene:
+    def perceive(objects_left: bool = False) -> Scene:
         frame = camera.capture(world.client, exclude_body_ids=robot_ids)
         views = [second_view(second, second.capture(world.client, robot_ids))] if second is not None else ()
-        return estimate_objects(frame.points_world, world.catalogue, params, seed=seed,
-                                extra_views=views).to_scene()
+        return perceive_views(frame.points_world, world.catalogue, params, seed, None, views, policy,
+                              objects_left=objects_left)[0].to_scene()
 
+    def observe() -> Scene:
+        return perceive()
+
+    if mode == "perception_on_doubt":
+        def look_again() -> Scene:
+            scene = perceive(objects_left=True)
+            observe.looks.append(len(scene.objects))  # objects seen by each look, for the record
+            return scene
+
+        observe.look_again, observe.looks = look_again, []
     return observe
 
 
@@ -172,10 +185,12 @@ def run_scene(
     try:
         backend = BulletBackend(world)
         fit = spec.unknown_objects > 0  # tables with objects outside the catalogue: fit unknown clusters
-        observer = UnknownTally(make_observer(world, observe_mode, seed, fit_primitives=fit), scene)
+        observe = make_observer(world, observe_mode, seed, fit_primitives=fit)
+        observer = UnknownTally(observe, scene)
         # Fallen objects are judged on ground truth in either mode (a physical outcome).
         result = clear_table(observer, backend, recorder, method, params,
-                             judge=GroundTruthJudge(world.object_poses, observer))
+                             judge=GroundTruthJudge(world.object_poses, observer),
+                             look_again=getattr(observe, "look_again", None))
         unknown = observer.record(world.object_poses(), result.fallen)
     finally:
         world.close()
@@ -197,6 +212,7 @@ def run_scene(
         "trials": result.trials,
         "unreachable": result.unreachable,
         "cleared": bool(result.success),
+        "looked_again": list(getattr(observe, "looks", [])),
         "timings_s": {k: float(t.get(k, 0.0)) for k in ("candidates", "obstruction", "order", "configuration")},
         "execution_s": float(result.execution_time_s),
         "wall_s": t_left - t0,

@@ -39,8 +39,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random scenes and the planners")
     p.add_argument("--workers", type=int, default=2, help="parallel worker processes")
     p.add_argument("--observe", choices=OBSERVE_MODES, default="ground_truth",
-                   help="ground truth, perception (sim.yaml's camera), or perception_two_views (its second_camera"
-                        " fused too)")
+                   help="ground truth, perception (sim.yaml's camera), perception_two_views (its second_camera"
+                        " fused too), or perception_on_doubt (fused when the first view leaves a doubt, and"
+                        " before the loop stops with objects left)")
     p.add_argument("--out", type=Path, help="output folder (resumes if it holds runs.jsonl)")
     p.add_argument("--taxonomy", type=Path, metavar="DIR",
                    help="print why each object was left in DIR/runs.jsonl (reasons per N, then per object) and exit")

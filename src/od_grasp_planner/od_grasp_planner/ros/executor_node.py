@@ -10,7 +10,9 @@ node) ends the goal with ROBOT_UNAVAILABLE / PLANNER_UNAVAILABLE and a message n
 node keeps serving. planner_node dying during a plan call is seen within about a second
 (server_watch.py: od-bringup's /diagnostics, or the graph) instead of after plan_timeout_s; the
 result keeps the picks, falls and trials made before. Plan requests carry plan_timeout_s as their
-deadline (DEADLINE_PASSED when the planner could not plan in time).
+deadline (DEADLINE_PASSED when the planner could not plan in time). On perceived objects, before the
+loop stops with objects left it asks perception_node for a look with every camera
+(/od/perception/look_again, look_again_client.py) and plans on that look (issue 18).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from od_grasp_planner.clear_table import ClearTableParams, clear_table
 from od_grasp_planner.observation_plausibility import PlausibleObserver
 from od_grasp_planner.outcomes import ErrorCode
 from od_grasp_planner.plan_types import STAGES
+from od_grasp_planner.ros.look_again_client import LookAgainClient
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.ros_backend import BackendTimeouts, RobotUnavailable, RosRobotBackend
@@ -52,6 +55,9 @@ PARAMS = (
               choices=("always", "on_change")),
     ParamSpec("change_tolerance_m", 0.01, "on_change: how far an object may be from its predicted position, m",
               (0.0, 0.2)),
+    ParamSpec("look_again_timeout_s", 30.0, "perception: before stopping with objects left, ask perception_node "
+              "for a look with every camera (/od/perception/look_again) and wait this long for it, s (0 = never)",
+              (0.0, 600.0)),
 )
 
 
@@ -88,6 +94,8 @@ class ExecutorNode(Node):
         self.planner_watch = ServerWatch(self, "planner_node", group)  # a dead planner ends the goal at once
         self.sim_watch = ServerWatch(self, "sim_node", group)  # and so does a restarted simulator
         self.service_planner = ServicePlanner(self, group, watch=self.planner_watch)
+        self.look_again = LookAgainClient(self, group, self.params.look_again_timeout_s,
+                                          lambda: self.backend.observations_after_ns)
         self._server = ActionServer(self, ClearTable, "/od/clear_table", self._execute, callback_group=group,
                                     goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -157,7 +165,9 @@ class ExecutorNode(Node):
         loop = replace(ClearTableParams(), lift_m=p.lift_m, replan=p.replan, change_tolerance_m=p.change_tolerance_m)
         feedback("observe", "", 0, 0, "planning through planner_node")
         try:
-            run = clear_table(observe, b, self.service_planner, goal.method, loop, feedback, stop)
+            look = self.look_again if p.object_source == "perception" and p.look_again_timeout_s > 0 else None
+            self.look_again.timeout_s = p.look_again_timeout_s
+            run = clear_table(observe, b, self.service_planner, goal.method, loop, feedback, stop, look_again=look)
         except (RobotUnavailable, PlannerUnavailable, ValueError) as exc:
             partial = getattr(exc, "partial_result", None)
             if partial is not None:  # issue 13: the result says what was done before the loss

@@ -122,6 +122,11 @@ class RosRobotBackend:
         with self._cond:
             self._fresh_after_ns = max(self._fresh_after_ns, self.node.get_clock().now().nanoseconds)
 
+    @property
+    def observations_after_ns(self) -> int:
+        """Observations are fresh when stamped at or after this (ROS time, ns): the last motion's end."""
+        return self._fresh_after_ns
+
     def _check_lost(self) -> None:
         if self.lost is not None and (why := self.lost()):
             raise RobotUnavailable(why)

@@ -18,7 +18,9 @@ waits for a fresh observation after each motion and re-observes on such a status
 a second fixed camera at ``second_camera_position_m``) with each cloud, ``on_doubt`` only when the
 first view's result leaves a doubt (od_perception.second_view). A missing, unreadable or stale
 second cloud (more than ``max_view_offset_s`` from the first) gives a warning and the first view's
-result.
+result. /od/perception/look_again (od_interfaces_py/LookAgain, ros/look_again.py) fuses the second
+view into the newest cloud on request, whatever the doubt rule says: the clear-table loop asks for
+it before it stops with objects left.
 """
 
 from __future__ import annotations
@@ -40,10 +42,12 @@ from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.qos import LATCHED
 from od_interfaces_py.msg import ObjectPoseArray
+from od_interfaces_py.srv import LookAgain
 from od_perception.perception_params import PerceptionParams, params_from_mapping
 from od_perception.pose_estimation import PerceptionResult, PerceptionStatus
 from od_perception.ros.cloud_reading import CloudReadError, read_xyz
 from od_perception.ros.latest_only import LatestOnly
+from od_perception.ros.look_again import LOOK_AGAIN_SERVICE, look_again
 from od_perception.ros.second_view_input import SECOND_CLOUD_TOPIC, SecondViewInput
 from od_perception.second_view import POLICIES, perceive_views
 
@@ -89,6 +93,7 @@ class PerceptionNode(Node):
         self.perception = params_from_mapping({**scalar, **positions}, "perception_node parameters")
         self.catalogue = load_catalogue()
         self._latest: tuple[PointCloud2, float] | None = None
+        self.last_published: ObjectPoseArray | None = None  # by _process (read under _busy)
         self._busy = threading.Lock()  # one cloud at a time, continuous or triggered
         # Continuous mode: a cloud arriving while the previous one is processed is next, not
         # dropped (the first cloud after a motion is the observation the executor waits for).
@@ -98,6 +103,8 @@ class PerceptionNode(Node):
         self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, qos_profile_sensor_data,
                                  callback_group=ReentrantCallbackGroup())
         self.create_service(Trigger, "/od/perception/trigger", self._on_trigger, callback_group=work)
+        self.create_service(LookAgain, LOOK_AGAIN_SERVICE, lambda req, res: look_again(self, req, res),
+                            callback_group=work)
         self.second = SecondViewInput()
         self.create_subscription(PointCloud2, SECOND_CLOUD_TOPIC, self.second.on_cloud, qos_profile_sensor_data,
                                  callback_group=ReentrantCallbackGroup())
@@ -129,8 +136,10 @@ class PerceptionNode(Node):
         response.message = self._summary(result) if result is not None else "the cloud could not be read"
         return response
 
-    def _process(self, msg: PointCloud2) -> PerceptionResult | None:
-        """Recognise the objects of one cloud and publish them; None when the cloud is unusable."""
+    def _process(self, msg: PointCloud2, views: list | None = None,
+                 reasons: list[str] | None = None) -> PerceptionResult | None:
+        """Recognise the objects of one cloud and publish them; None when the cloud is unusable.
+        ``views`` (a look again): fuse these second views, for ``reasons``, whatever second_view says."""
         if msg.header.frame_id not in ("world", ""):
             self.get_logger().warning(f"cloud in frame {msg.header.frame_id!r}, expected 'world': ignored")
             return None
@@ -139,11 +148,16 @@ class PerceptionNode(Node):
         except CloudReadError as exc:
             self.get_logger().warning(f"unreadable cloud: {exc}; nothing published")
             return None
-        views, why_not = [], None
-        if self.params.second_view != "off":
+        policy, why_not = self.params.second_view, None
+        if views is not None:
+            policy = "always"
+        elif policy != "off":
             views, why_not = self.second.view_for(msg.header.stamp, self.perception)
-        result, reasons, _ = perceive_views(points, self.catalogue, self.perception, self.params.seed, None, views,
-                                            self.params.second_view)
+        else:
+            views = []
+        result, doubts, _ = perceive_views(points, self.catalogue, self.perception, self.params.seed, None, views,
+                                           policy)
+        reasons = reasons or doubts
         if why_not and (self.params.second_view == "always" or reasons):  # a second view was wanted
             result.warnings.insert(0, why_not)
         elif reasons:
@@ -162,6 +176,7 @@ class PerceptionNode(Node):
             obj.fitness, obj.inlier_rmse = fitness.get(obj.name, (0.0, 0.0))
         for box, cluster in zip(out.unknown, result.unknown, strict=True):
             box.num_points = int(cluster.n_points)
+        self.last_published = out
         self.objects_pub.publish(out)
         self.get_logger().info(self._summary(result))
         return result
