@@ -15,6 +15,8 @@ step the physics as fast as the CPU allows).
 
 from __future__ import annotations
 
+import os
+
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -24,6 +26,7 @@ from od_grasp_planner import robot_description as rd
 from od_grasp_planner.heap_trim import trim_heap
 from od_grasp_planner.object_catalogue import load_catalogue
 from od_grasp_planner.ros import msg_conversions as mc
+from od_grasp_planner.ros.large_data_transport import use_large_data_profile
 from od_grasp_planner.ros.node_runtime import run_node
 from od_grasp_planner.ros.parameters import NodeParameters, ParamSpec
 from od_grasp_planner.ros.qos import LATCHED
@@ -120,6 +123,11 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    # The clouds (about 3.6 MB each) leave whole through shared memory instead of as UDP fragments
+    # that a loaded receiver loses (large_data_transport.py; issue 18: 0-8 of 30 clouds arrived
+    # without it, 30 of 30 with it). That profile binds UDP to loopback: only on a local graph.
+    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and not os.environ.get("ROS_STATIC_PEERS"):
+        use_large_data_profile()
     return run_node(SimNode, "sim_node", num_threads=4, args=args)
 
 
