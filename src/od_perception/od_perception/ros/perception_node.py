@@ -65,7 +65,8 @@ NODE_PARAMS = (
     ParamSpec("max_cloud_age_s", 5.0, "a trigger refuses clouds older than this, s (0 = no limit)", (0.0, 3600.0)),
     ParamSpec("seed", 0, "seed of the RANSAC and registration steps", (0, 2**31 - 1)),
     ParamSpec("second_view", "off", "fuse /camera2/depth/points: off, always, or on_doubt (when the first view"
-              " leaves an unexplained cluster or an object with nothing visible below)", choices=POLICIES),
+              " leaves an unexplained cluster or an object with nothing visible below, and on"
+              " /od/perception/look_again: off refuses it)", choices=POLICIES),
 )
 
 
