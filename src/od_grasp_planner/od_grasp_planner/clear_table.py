@@ -26,8 +26,9 @@ a failed grasp or a departing observation discards the rest of the sequence and 
 
 Looking again (issue 18, ``look_again``): when no feasible grasp remains while objects are left, the
 loop asks once for another look at the table (perception fused with a second camera) and, when that
-look shows a table other than the one it planned on, plans on it before giving up. The
-robot is reached only through RobotBackend (robot_interface.py), so the same loop drives the
+look shows a table other than the one it planned on, plans on it before giving up.
+
+The robot is reached only through RobotBackend (robot_interface.py), so the same loop drives the
 in-process pybullet backend and the ROS action clients of the executor node.
 """
 
