@@ -170,6 +170,28 @@ def test_batched_path_checks_decide_every_state_as_one_by_one_checks(model, cata
         assert fn.first_invalid(qs[one_by_one]) == -1
 
 
+def test_batched_checks_carrying_a_cylinder_decide_as_one_by_one_checks(model, catalogue):
+    # The prescreen of batched checks (collision_prescreen) also sees the carried object (here a
+    # cylinder, against the arm and the scene's cylinder and box) and keeps FCL's answers.
+    centre = np.array([0.60, 0.0, 0.02 + 0.0825])
+    scene = Scene([SceneObject("binggan", np.concatenate([centre, [0, 0, 0, 1]])),
+                   SceneObject("leshi", np.array([0.6, 0.15, 0.123, 0, 0, 0, 1])),
+                   SceneObject("mofang", np.array([0.55, -0.15, 0.05, 0, 0, 0, 1]))])
+    grasp = inverse_kinematics(_tip_pose(centre))[0]
+    models = [model, CollisionModel(catalogue)]
+    for m in models:
+        m.set_scene(scene)
+        m.attach("binggan", grasp)
+    rng = np.random.default_rng(11)
+    qs = grasp + rng.normal(0.0, 0.5, (300, 6))
+    one_by_one = np.array([models[1].is_valid(q, 0.07) for q in qs])
+    assert 0.1 < one_by_one.mean() < 0.9
+    for start in range(0, 300, 30):
+        window = one_by_one[start:start + 30]
+        assert model.first_invalid(qs[start:start + 30], 0.07) == (-1 if window.all() else int(np.argmin(window)))
+    assert model.first_invalid(qs[one_by_one], 0.07) == -1
+
+
 def test_remembered_states_are_forgotten_when_the_world_or_the_hand_changes(model, catalogue):
     q = HOME_JOINTS
     flange = forward_kinematics(q, tool_offset_m=0.0)[:3, 3]

@@ -184,3 +184,66 @@ def test_segment_states_equal_interpolating_each_segment_bit_for_bit():
         states, ends = _segment_states(path, resolution)
         assert np.array_equal(states, np.concatenate(segments))
         assert np.array_equal(ends, np.cumsum([len(s) for s in segments]))
+
+
+def test_the_batched_motion_validator_checks_ompls_states_in_ompls_order():
+    # _batched_motion_validator stands in for OMPL's DiscreteMotionValidator: for every motion it
+    # must ask about the same states (bit for bit), in the same order, up to the same first
+    # invalid one, and give the same answer; whether its inner states go one by one or in a batch.
+    from ompl import base as ob
+
+    from od_grasp_planner.motion_planning import _batched_motion_validator
+
+    asked: list[bytes] = []
+
+    def blocked(q: np.ndarray) -> bool:  # a ball of obstacle in joint space
+        return float(np.linalg.norm(q - [0.3, 0.2, 0.0, 0.5, -0.4, 0.1])) < 0.6
+
+    def one(q: np.ndarray) -> bool:
+        asked.append(np.asarray(q, dtype=float).tobytes())
+        return not blocked(q)
+
+    def many(states: np.ndarray) -> int:
+        bad = [k for k, q in enumerate(states) if blocked(q)]
+        k = bad[0] if bad else -1
+        asked.extend(q.tobytes() for q in states[: len(states) if k < 0 else k + 1])
+        return k
+
+    batched = lambda q: one(q)  # noqa: E731
+    batched.first_invalid = many
+
+    def information(fn):
+        space = ob.RealVectorStateSpace(6)
+        bounds = ob.RealVectorBounds(6)
+        for i in range(6):
+            bounds.setLow(i, float(JOINT_LOWER[i]))
+            bounds.setHigh(i, float(JOINT_UPPER[i]))
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+        si.setStateValidityChecker(lambda s: bool(fn(np.array([s[i] for i in range(6)]))))
+        si.setStateValidityCheckingResolution(np.radians(1.5) / space.getMaximumExtent())
+        return si, space
+
+    reference, _ = information(one)
+    reference.setup()  # OMPL's own DiscreteMotionValidator
+    ours = []
+    for fn in (one, batched):
+        si, space = information(fn)
+        validator = _batched_motion_validator(ob, si, space, fn)
+        si.setMotionValidator(validator)
+        si.setup()
+        ours.append((si, validator))
+    rng = np.random.default_rng(3)
+    answers = []
+    for _ in range(150):
+        ends = rng.uniform(-1.2, 1.2, (2, 6)) * rng.uniform(0.05, 1.0)
+        runs = []
+        for si in (reference, ours[0][0], ours[1][0]):
+            s1, s2 = si.allocState(), si.allocState()
+            for i in range(6):
+                s1[i], s2[i] = float(ends[0, i]), float(ends[1, i])
+            asked.clear()
+            runs.append((si.checkMotion(s1, s2), list(asked)))
+        assert runs[1] == runs[0] and runs[2] == runs[0]
+        answers.append(runs[0][0])
+    assert 0.2 < np.mean(answers) < 0.9  # free motions and blocked ones

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import fcl
 import numpy as np
 
+from od_grasp_planner.collision_prescreen import FixedBody, PairSet, Shape
 from od_grasp_planner.kinematics import flange_from_tip, link_transforms, link_transforms_many
 from od_grasp_planner.object_catalogue import Catalogue, ObjectModel
 from od_grasp_planner.robot_description import LINK_BOXES, LINK_NAMES, MAX_OPENING_M, TOOL_OFFSET_M, gripper_boxes
@@ -48,6 +49,9 @@ STATIC_NAMES = (TABLE_NAME, FLOOR_NAME)
 # Paths at least this long are checked with one batched forward kinematics (link_transforms_many
 # costs about 70 us + 2.5 us a state against 11 us a state one by one).
 BATCH_MIN_STATES = 8
+# States prescreened at once (collision_prescreen) along a batched path: the first chunk; each
+# next one as long as all before it (a path usually ends at its first collision).
+PRESCREEN_CHUNK = 16
 # Answers remembered per environment (see CollisionModel._known); cleared beyond this many.
 KNOWN_STATES_MAX = 200_000
 GRIPPER_BODY_NAMES = ("palm", "finger_left", "finger_right")
@@ -76,11 +80,19 @@ class _Body:
     link: int  # index into link_transforms (0 = base_link .. 6 = link_6)
     link_from_body: np.ndarray  # (4, 4)
     obj: fcl.CollisionObject
+    shape: Shape  # the same primitive for collision_prescreen
 
 
 def _box_object(half_extents: np.ndarray) -> fcl.CollisionObject:
     h = 2.0 * np.asarray(half_extents, dtype=float)
     return fcl.CollisionObject(fcl.Box(*h.tolist()), fcl.Transform())
+
+
+def model_shape(model: ObjectModel, padding_m: float = 0.0) -> Shape:
+    """model_geometry's primitive as collision_prescreen takes it."""
+    if model.shape == "cylinder":
+        return Shape.cylinder(model.radius + padding_m, model.height + 2.0 * padding_m)
+    return Shape.box(np.asarray(model.half_extents, dtype=float) + padding_m)
 
 
 def model_geometry(model: ObjectModel, padding_m: float = 0.0) -> fcl.CollisionGeometry:
@@ -134,16 +146,23 @@ class CollisionModel:
         for index, name in enumerate(LINK_NAMES):
             lo, hi = (np.asarray(v, dtype=float) for v in LINK_BOXES[name])
             half = (hi - lo) / 2.0
-            self._bodies.append(_Body(name, index, _translation((hi + lo) / 2.0), _box_object(half)))
+            self._bodies.append(_Body(name, index, _translation((hi + lo) / 2.0), _box_object(half), Shape.box(half)))
         for name, (centre, half) in zip(GRIPPER_BODY_NAMES, gripper_boxes(MAX_OPENING_M), strict=True):
             link_from_box = self._flange_from_tip @ _translation(centre)
-            self._bodies.append(_Body(name, 6, link_from_box, _box_object(half)))
+            self._bodies.append(_Body(name, 6, link_from_box, _box_object(half), Shape.box(half)))
         self._opening_m = MAX_OPENING_M
         self._attached: _Body | None = None
         table = fcl.CollisionObject(fcl.Box(*TABLE_SIZE_M), fcl.Transform(np.eye(3), np.asarray(TABLE_CENTRE_M)))
         floor = fcl.CollisionObject(fcl.Box(*FLOOR_SIZE_M), fcl.Transform(np.eye(3), np.asarray(FLOOR_CENTRE_M)))
         self._env: dict[str, fcl.CollisionObject] = {TABLE_NAME: table, FLOOR_NAME: floor}
         self._clear_env: dict[str, fcl.CollisionObject] = {}  # scene objects grown by the transit clearance
+        # The same bodies for collision_prescreen.
+        self._env_shapes: dict[str, FixedBody] = {
+            name: FixedBody(np.eye(3), np.array(centre, dtype=float), Shape.box(np.divide(size, 2.0)))
+            for name, centre, size in ((TABLE_NAME, TABLE_CENTRE_M, TABLE_SIZE_M),
+                                       (FLOOR_NAME, FLOOR_CENTRE_M, FLOOR_SIZE_M))
+        }
+        self._clear_shapes: dict[str, FixedBody] = {}
         self._scene = Scene()
         self._rebuild_managers()
 
@@ -151,21 +170,24 @@ class CollisionModel:
     def set_scene(self, scene: Scene) -> None:
         """Replace the environment objects (table and floor stay). Unknown catalogue names raise KeyError."""
         env = {name: self._env[name] for name in STATIC_NAMES}
-        clear_env = {}
+        env_shapes = {name: self._env_shapes[name] for name in STATIC_NAMES}
+        clear_env, clear_shapes = {}, {}
         grown = self.object_padding_m + self.transit_clearance_m
-        for target, pad in ((env, self.object_padding_m), (clear_env, grown)):
+        for target, shapes, pad in ((env, env_shapes, self.object_padding_m), (clear_env, clear_shapes, grown)):
             for obj in scene.objects:
                 t = obj.world_from_object
-                target[obj.name] = fcl.CollisionObject(
-                    model_geometry(self._catalogue.get(obj.name), pad), fcl.Transform(t[:3, :3], t[:3, 3])
-                )
+                model = self._catalogue.get(obj.name)
+                target[obj.name] = fcl.CollisionObject(model_geometry(model, pad), fcl.Transform(t[:3, :3], t[:3, 3]))
+                shapes[obj.name] = FixedBody(t[:3, :3].copy(), t[:3, 3].copy(), model_shape(model, pad))
             for k, (centre, half) in enumerate(scene.unknown):
                 target[f"unknown_{k}"] = fcl.CollisionObject(
                     fcl.Box(*(2.0 * (np.asarray(half, dtype=float) + pad)).tolist()),
                     fcl.Transform(np.eye(3), np.asarray(centre)),
                 )
-        self._env = env
-        self._clear_env = clear_env
+                shapes[f"unknown_{k}"] = FixedBody(np.eye(3), np.array(centre, dtype=float),
+                                                   Shape.box(np.asarray(half, dtype=float) + pad))
+        self._env, self._env_shapes = env, env_shapes
+        self._clear_env, self._clear_shapes = clear_env, clear_shapes
         self._scene = scene
         self._attached = None
         self._rebuild_managers()
@@ -206,7 +228,7 @@ class CollisionModel:
         world_from_object = self._scene.get(object_name).world_from_object
         link6_from_object = np.linalg.inv(link_transforms(q)[6]) @ world_from_object
         obj = fcl.CollisionObject(model_geometry(model), fcl.Transform())
-        self._attached = _Body(ATTACHED_PREFIX + object_name, 6, link6_from_object, obj)
+        self._attached = _Body(ATTACHED_PREFIX + object_name, 6, link6_from_object, obj, model_shape(model))
         self._rebuild_managers()
 
     def detach(self) -> None:
@@ -242,6 +264,12 @@ class CollisionModel:
             for ga, gb in SELF_COLLISION_GROUPS
         ]
         self._env_managers: dict[tuple[bool, frozenset[str]], fcl.DynamicAABBTreeCollisionManager] = {}
+        # collision_prescreen's view: id(environment manager) -> its bodies; the managers' ids of a
+        # check -> its PairSet.
+        self._manager_bodies: dict[int, list[FixedBody]] = {}
+        self._pair_sets: dict[tuple[int, ...], PairSet] = {}
+        index = {id(b): k for k, b in enumerate(bodies)}
+        self._self_pair_index = [(index[id(a)], index[id(b)]) for a, b in self._self_collision_pairs()]
         self._link_index = np.array([b.link for b in bodies])
         self._link_from_body = np.stack([b.link_from_body for b in bodies])
         self._opening_m = MAX_OPENING_M  # the bodies' finger boxes were built fully open
@@ -266,9 +294,11 @@ class CollisionModel:
             names = names | {self.attached_name}
         manager = self._env_managers.get((grown, names))
         if manager is None:
-            env = self._clear_env if grown else self._env
-            manager = _manager([o for n, o in env.items() if n not in names])
+            env, shapes = (self._clear_env, self._clear_shapes) if grown else (self._env, self._env_shapes)
+            kept = [n for n in env if n not in names]
+            manager = _manager([env[n] for n in kept])
             self._env_managers[(grown, names)] = manager
+            self._manager_bodies[id(manager)] = [shapes[n] for n in kept]
         return manager
 
     def _set_opening(self, opening_m: float) -> None:
@@ -350,15 +380,36 @@ class CollisionModel:
         rotations = world_from_body[..., :3, :3].copy()
         translations = world_from_body[..., :3, 3].copy()
         prefix = (*map(id, managers), float(opening_m))
+        free = np.zeros(0, dtype=bool)
         for k in range(len(qs)):
             key = (*prefix, qs[k].tobytes())
             known = self._known.get(key)
             if known is None:
-                self._set_poses(rotations[k], translations[k])
-                known = self._remember(key, self._placed_valid(managers))
+                if k >= len(free):  # the next chunk of states, prescreened at once
+                    end = min(len(qs), k + max(PRESCREEN_CHUNK, len(free)))
+                    free = np.concatenate([free, np.zeros(k - len(free), dtype=bool),
+                                           self._shown_free(rotations[k:end], translations[k:end], managers)])
+                if free[k]:
+                    known = self._remember(key, True)
+                else:
+                    self._set_poses(rotations[k], translations[k])
+                    known = self._remember(key, self._placed_valid(managers))
             if not known:
                 return k
         return -1
+
+    def _shown_free(self, rotations: np.ndarray, translations: np.ndarray, managers) -> np.ndarray:
+        """(S,) True for the states (bodies at rotations (S, B, 3, 3), translations (S, B, 3)) whose
+        every checked pair collision_prescreen shows apart: collision free without asking FCL."""
+        key = tuple(map(id, managers))
+        pairs = self._pair_sets.get(key)
+        if pairs is None:
+            if not all(k in self._manager_bodies for k in key):  # a validity function kept from an earlier scene
+                return np.zeros(len(translations), dtype=bool)
+            fixed = [body for k in key for body in self._manager_bodies[k]]
+            pairs = PairSet([b.shape for b in self._robot_bodies()], self._self_pair_index, fixed)
+            self._pair_sets[key] = pairs
+        return pairs.shown_free(rotations, translations)
 
     def validity_fn(self, opening_m: float = MAX_OPENING_M, ignore: Iterable[str] = ()) -> Callable[[np.ndarray], bool]:
         """A ``q -> bool`` closure for planners, bound to one opening and ignore set; its

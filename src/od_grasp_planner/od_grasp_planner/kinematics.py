@@ -97,9 +97,9 @@ def link_transforms_many(q: np.ndarray) -> np.ndarray:
     """
     qs = _as_joint_batch(q)
     n = qs.shape[0]
-    rows = qs.tolist()
-    cos = np.array([[math.cos(v) for v in row] for row in rows]).reshape(n, 6)
-    sin = np.array([[math.sin(v) for v in row] for row in rows]).reshape(n, 6)
+    angles = qs.ravel().tolist()
+    cos = np.array(list(map(math.cos, angles))).reshape(n, 6)
+    sin = np.array(list(map(math.sin, angles))).reshape(n, 6)
     rot = np.zeros((n, 3, 3))  # rot[:, :, c] is column c of the rotation
     rot[:, 0, 0] = rot[:, 1, 1] = rot[:, 2, 2] = 1.0
     pos = np.zeros((n, 3))

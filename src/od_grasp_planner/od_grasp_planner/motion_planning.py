@@ -26,6 +26,8 @@
 
 from __future__ import annotations
 
+import collections
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -196,6 +198,8 @@ def _ompl_path(
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda s: bool(is_valid_fn(np.array([s[0], s[1], s[2], s[3], s[4], s[5]]))))
     si.setStateValidityCheckingResolution(resolution_rad / space.getMaximumExtent())
+    validator = _batched_motion_validator(ob, si, space, is_valid_fn)
+    si.setMotionValidator(validator)
     si.setup()
     start_state, goal_state = si.allocState(), si.allocState()
     for i in range(6):
@@ -218,6 +222,49 @@ def _ompl_path(
     simplifier.ropeShortcutPath(path)
     states = [path.getState(k) for k in range(path.getStateCount())]
     return np.array([[s[i] for i in range(6)] for s in states]), ""
+
+
+@functools.cache
+def _bisection_order(segments: int) -> np.ndarray:
+    """The inner states 1 .. segments - 1 of a motion in the order OMPL's DiscreteMotionValidator
+    checks them: a FIFO queue of index ranges, each range's middle first ((a + b) // 2), then its
+    two halves."""
+    order, queue = [], collections.deque([(1, segments - 1)] if segments >= 2 else [])
+    while queue:
+        first, last = queue.popleft()
+        mid = (first + last) // 2
+        order.append(mid)
+        if first < mid:
+            queue.append((first, mid - 1))
+        if last > mid:
+            queue.append((mid + 1, last))
+    return np.array(order, dtype=float)
+
+
+def _batched_motion_validator(ob, si, space, is_valid_fn: ValidityFn):
+    """OMPL's DiscreteMotionValidator (checkMotion(s1, s2): s2, then the inner states of the
+    motion's space.validSegmentCount(s1, s2) segments, interpolated as RealVectorStateSpace does,
+    s1 + (s2 - s1) t with t = k / n, in _bisection_order, up to the first invalid one), with the
+    inner states handed to first_invalid_state at once: the same states, the same answers, the
+    same checks counted, so the same plans; only the forward kinematics and the collision
+    prescreen of those states run batched."""
+
+    class BatchedMotionValidator(ob.MotionValidator):
+        def checkMotion(self, s1, s2, *last_valid):
+            if last_valid:
+                raise NotImplementedError("checkMotion with a last valid state is not used here")
+            end = np.array([s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]])
+            if not is_valid_fn(end):
+                return False
+            segments = space.validSegmentCount(s1, s2)
+            if segments < 2:
+                return True
+            start = np.array([s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]])
+            t = _bisection_order(segments) / segments
+            states = start + (end - start) * t[:, None]
+            return first_invalid_state(states, is_valid_fn) < 0
+
+    return BatchedMotionValidator(si)
 
 
 def plan_joint_path(
