@@ -386,7 +386,8 @@ class CollisionModel:
             known = self._known.get(key)
             if known is None:
                 if k >= len(free):  # the next chunk of states, prescreened at once
-                    end = min(len(qs), k + max(PRESCREEN_CHUNK, len(free)))
+                    end = k + max(PRESCREEN_CHUNK, len(free))
+                    end = len(qs) if len(qs) - end < PRESCREEN_CHUNK else end  # no short last chunk
                     free = np.concatenate([free, np.zeros(k - len(free), dtype=bool),
                                            self._shown_free(rotations[k:end], translations[k:end], managers)])
                 if free[k]:

@@ -119,37 +119,57 @@ class FixedBody:
 
 class PairSet:
     """The pairs one state is checked for: every robot body against every fixed body, and the
-    robot-robot pairs ``self_pairs`` (indices into ``robot``), as index pairs into the robot's
-    B bodies followed by the E fixed ones."""
+    robot-robot pairs ``self_pairs`` (indices into ``robot``)."""
 
     def __init__(self, robot: list[Shape], self_pairs: list[tuple[int, int]], fixed: list[FixedBody]) -> None:
-        n_robot, n_fixed = len(robot), len(fixed)
-        body, other = np.repeat(np.arange(n_robot), n_fixed), np.tile(np.arange(n_fixed), n_robot)
-        self.a = np.concatenate([np.array([a for a, _ in self_pairs], dtype=int), body])
-        self.b = np.concatenate([np.array([b for _, b in self_pairs], dtype=int), n_robot + other])
-        shapes = robot + [f.shape for f in fixed]
-        self.half = np.array([s.half for s in shapes]).reshape(-1, 3)
-        self.radius = np.array([s.radius for s in shapes], dtype=float)
-        self.robot_half, self.robot_radius = self.half[:n_robot], self.radius[:n_robot]
+        self.self_a = np.array([a for a, _ in self_pairs], dtype=int)
+        self.self_b = np.array([b for _, b in self_pairs], dtype=int)
+        self.robot_half = np.array([s.half for s in robot]).reshape(-1, 3)
+        self.robot_radius = np.array([s.radius for s in robot], dtype=float)
         self.fixed_rot = np.array([f.rot for f in fixed], dtype=float).reshape(-1, 3, 3)
         self.fixed_centre = np.array([f.centre for f in fixed], dtype=float).reshape(-1, 3)
-        self.fixed_extent = world_extents(self.fixed_rot, self.half[n_robot:], self.radius[n_robot:])
+        self.fixed_half = np.array([f.shape.half for f in fixed], dtype=float).reshape(-1, 3)
+        self.fixed_radius = np.array([f.shape.radius for f in fixed], dtype=float)
+        extent = world_extents(self.fixed_rot, self.fixed_half, self.fixed_radius)
+        # coordinate-major copies for the AABB stage: (3, 1, 1, E)
+        self._fixed_centre_t = np.ascontiguousarray(self.fixed_centre.T)[:, None, None, :]
+        self._fixed_extent_t = np.ascontiguousarray(extent.T)[:, None, None, :]
 
     def shown_free(self, rotations: np.ndarray, translations: np.ndarray) -> np.ndarray:
         """(S,) True for the states (robot bodies at world rotations (S, B, 3, 3) and centres
-        (S, B, 3)) whose every pair is shown apart (``overlapping`` false, else ``separated``)."""
-        n, n_fixed = len(translations), len(self.fixed_centre)
-        ext = world_extents(rotations, self.robot_half, self.robot_radius)
-        centres = np.concatenate([translations, np.broadcast_to(self.fixed_centre, (n, n_fixed, 3))], axis=1)
-        exts = np.concatenate([ext, np.broadcast_to(self.fixed_extent, (n, n_fixed, 3))], axis=1)
-        a, b = self.a, self.b
-        state, pair = np.nonzero(overlapping(centres[:, a], exts[:, a], centres[:, b], exts[:, b]))
-        free = np.ones(n, dtype=bool)
-        if len(state) == 0:
+        (S, B, 3)) whose every pair is shown apart (``overlapping`` false, else ``separated``).
+
+        The AABB stage runs coordinate-major ((3, S, B) arrays, the same sums as world_extents
+        and overlapping) so that every operation is on whole contiguous arrays."""
+        margin = SEPARATION_MARGIN_M
+        centre = np.ascontiguousarray(translations.transpose(2, 0, 1))  # (3, S, B)
+        size = np.abs(rotations.transpose(2, 3, 0, 1))  # (3 world axes, 3 body axes, S, B)
+        half = self.robot_half.T
+        ext = size[:, 0] * half[0] + size[:, 1] * half[1] + size[:, 2] * half[2]
+        if self.robot_radius.any():  # a carried cylinder: its disc across each world axis
+            axis_z = rotations.transpose(2, 0, 1, 3)[..., 2]  # (3, S, B): world components of body z
+            ext += self.robot_radius * np.sqrt(np.maximum(1.0 - axis_z**2, 0.0))
+        gap = np.abs(centre[..., None] - self._fixed_centre_t)  # (3, S, B, E)
+        gap -= ext[..., None]
+        gap -= self._fixed_extent_t
+        near = (gap[0] <= margin) & (gap[1] <= margin) & (gap[2] <= margin)
+        state, body, other = np.nonzero(near)
+        a, b = self.self_a, self.self_b
+        gap = np.abs(centre[:, :, a] - centre[:, :, b])  # (3, S, P)
+        gap -= ext[:, :, a]
+        gap -= ext[:, :, b]
+        self_state, pair = np.nonzero((gap[0] <= margin) & (gap[1] <= margin) & (gap[2] <= margin))
+        free = np.ones(len(translations), dtype=bool)
+        if len(state) + len(self_state) == 0:
             return free
-        rots = np.concatenate([rotations, np.broadcast_to(self.fixed_rot, (n, n_fixed, 3, 3))], axis=1)
-        a, b = a[pair], b[pair]
-        apart = separated(rots[state, a], centres[state, a], self.half[a], self.radius[a],
-                          rots[state, b], centres[state, b], self.half[b], self.radius[b])
-        free[state[~apart]] = False
+        pa, pb = a[pair], b[pair]
+        args = [np.concatenate(v) for v in (
+            (rotations[state, body], rotations[self_state, pa]),
+            (translations[state, body], translations[self_state, pa]),
+            (self.robot_half[body], self.robot_half[pa]), (self.robot_radius[body], self.robot_radius[pa]),
+            (self.fixed_rot[other], rotations[self_state, pb]),
+            (self.fixed_centre[other], translations[self_state, pb]),
+            (self.fixed_half[other], self.robot_half[pb]), (self.fixed_radius[other], self.robot_radius[pb]))]
+        apart = separated(*args)
+        free[np.concatenate([state, self_state])[~apart]] = False
         return free
