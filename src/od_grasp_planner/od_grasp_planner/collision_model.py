@@ -380,16 +380,17 @@ class CollisionModel:
         rotations = world_from_body[..., :3, :3].copy()
         translations = world_from_body[..., :3, 3].copy()
         prefix = (*map(id, managers), float(opening_m))
-        free = np.zeros(0, dtype=bool)
+        rows, size = qs.tobytes(), qs.itemsize * 6  # state k's key ends with rows[k * size : (k + 1) * size]
+        free: list[bool] = []  # collision_prescreen's answers, state by state, as far as prescreened
         for k in range(len(qs)):
-            key = (*prefix, qs[k].tobytes())
+            key = (*prefix, rows[k * size : (k + 1) * size])
             known = self._known.get(key)
             if known is None:
                 if k >= len(free):  # the next chunk of states, prescreened at once
                     end = k + max(PRESCREEN_CHUNK, len(free))
                     end = len(qs) if len(qs) - end < PRESCREEN_CHUNK else end  # no short last chunk
-                    free = np.concatenate([free, np.zeros(k - len(free), dtype=bool),
-                                           self._shown_free(rotations[k:end], translations[k:end], managers)])
+                    free += [False] * (k - len(free))
+                    free += self._shown_free(rotations[k:end], translations[k:end], managers).tolist()
                 if free[k]:
                     known = self._remember(key, True)
                 else:

@@ -97,27 +97,29 @@ def link_transforms_many(q: np.ndarray) -> np.ndarray:
     """
     qs = _as_joint_batch(q)
     n = qs.shape[0]
-    angles = qs.ravel().tolist()
-    cos = np.array(list(map(math.cos, angles))).reshape(n, 6)
-    sin = np.array(list(map(math.sin, angles))).reshape(n, 6)
-    rot = np.zeros((n, 3, 3))  # rot[:, :, c] is column c of the rotation
-    rot[:, 0, 0] = rot[:, 1, 1] = rot[:, 2, 2] = 1.0
-    pos = np.zeros((n, 3))
-    out = np.zeros((n, 7, 4, 4))
-    out[:, :, 3, 3] = 1.0
-    out[:, 0, :3, :3] = rot
+    angles = qs.T.ravel().tolist()  # joint-major: every array below is (3, n) or (n,), contiguous
+    cos = np.array(list(map(math.cos, angles))).reshape(6, n)
+    sin = np.array(list(map(math.sin, angles))).reshape(6, n)
+    cols = [np.zeros((3, n)) for _ in range(3)]  # cols[c][r]: rotation entry (r, c) of every state
+    for c in range(3):
+        cols[c][c] = 1.0
+    pos = np.zeros((3, n))
+    out = np.zeros((7, 4, 4, n))
+    out[:, 3, 3] = 1.0
+    out[0, 0, 0] = out[0, 1, 1] = out[0, 2, 2] = 1.0
     for k in range(6):
         o0, o1, o2 = _ORIGINS_LIST[k]
-        pos = pos + rot[:, :, 0] * o0 + rot[:, :, 1] * o1 + rot[:, :, 2] * o2
-        c, s = cos[:, k, None], sin[:, k, None]
+        pos = pos + cols[0] * o0 + cols[1] * o1 + cols[2] * o2
+        c, s = cos[k], sin[k]
         i, j = _OTHER_AXES[_AXIS_INDEX[k]]
-        ci, cj = rot[:, :, i], rot[:, :, j]
-        rot = rot.copy()
-        rot[:, :, i] = c * ci + s * cj
-        rot[:, :, j] = c * cj - s * ci
-        out[:, k + 1, :3, :3] = rot
-        out[:, k + 1, :3, 3] = pos
-    return out
+        ci, cj = cols[i], cols[j]
+        cols = list(cols)
+        cols[i] = c * ci + s * cj
+        cols[j] = c * cj - s * ci
+        for col in range(3):
+            out[k + 1, :3, col] = cols[col]
+        out[k + 1, :3, 3] = pos
+    return np.ascontiguousarray(out.transpose(3, 0, 1, 2))
 
 
 def flange_from_tip(tool_offset_m: float = TOOL_OFFSET_M) -> np.ndarray:
