@@ -33,6 +33,7 @@ import numpy as np
 SEPARATION_MARGIN_M = 1e-5
 # Cross products of nearly parallel axes (|n| below this) are skipped: their test is ill-conditioned.
 MIN_AXIS_NORM = 1e-6
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # (u x v)_k = u_next(k) v_after(k) - u_after(k) v_next(k)
 
 
 def world_extents(rot: np.ndarray, half: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -80,9 +81,8 @@ def separated(
     """
     delta = centre_b - centre_a
     cols_a, cols_b = np.swapaxes(rot_a, 1, 2), np.swapaxes(rot_b, 1, 2)  # (P, 3, 3): row i = axis i
-    u, v = cols_a[:, :, None, :], cols_b[:, None, :, :]
-    crosses = np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1], u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-                        u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1).reshape(-1, 9, 3)
+    u, v = cols_a[:, :, None, :], cols_b[:, None, :, :]  # axis i of a against axis j of b
+    crosses = (u[..., _NEXT] * v[..., _AFTER] - u[..., _AFTER] * v[..., _NEXT]).reshape(-1, 9, 3)
     axes = np.concatenate([cols_a, cols_b, delta[:, None, :], crosses], axis=1)  # (P, 16, 3)
     norm2 = np.einsum("pki,pki->pk", axes, axes)
     gap = np.abs(np.einsum("pki,pi->pk", axes, delta))
