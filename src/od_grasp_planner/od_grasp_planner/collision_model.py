@@ -22,6 +22,11 @@ the real links apart - so they are not checked; nor is the gripper against link 
 housing is round, its bounding box's corners would forbid a third of the wrist range). A body
 touching another counts as a collision (zero padding on the fast path); an attached object is never
 checked against the gripper holding it.
+
+Batched checks (first_invalid, validity functions' first_invalid) first run collision_prescreen
+on the same pairs: a state it shows free (every pair apart by more than 10 um) is free for FCL
+too and is answered without FCL; every other state is checked by FCL as a single check would be,
+so a batched check decides exactly as checking the states one by one.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 - plan_joint_path: the straight joint-space segment first (checked every ``resolution_rad``), else
   RRTConnect within the joint limits (extensions up to ``range_rad``), OMPL's motion validator checking states every
-  ``resolution_rad`` radians of Euclidean joint distance, then deterministic step-bounded
+  ``resolution_rad`` radians of Euclidean joint distance (its states and order, the inner states of
+  a motion checked as one batch: _batched_motion_validator), then deterministic step-bounded
   simplification (rope shortcut, vertex reduction, close-vertex collapse) and a final re-check of
   the whole interpolated path every ``final_resolution_rad`` (finer: at ``resolution_rad`` = 1.5
   degrees the tip of the outstretched arm moves up to about 2 cm between checked states, enough to
@@ -247,7 +248,8 @@ def _batched_motion_validator(ob, si, space, is_valid_fn: ValidityFn):
     s1 + (s2 - s1) t with t = k / n, in _bisection_order, up to the first invalid one), with the
     inner states handed to first_invalid_state at once: the same states, the same answers, the
     same checks counted, so the same plans; only the forward kinematics and the collision
-    prescreen of those states run batched."""
+    prescreen of those states run batched. (numpy's s1 + (s2 - s1) t is OMPL's C++ expression;
+    test_motion_planning compares the states with OMPL's own validator's, bit for bit.)"""
 
     class BatchedMotionValidator(ob.MotionValidator):
         def checkMotion(self, s1, s2, *last_valid):
