@@ -4,7 +4,7 @@ Run: ``python -m od_grasp_planner.robot_benchmark [--scenes DIR] [--sets 3 4] [-
 Figures (wall clock, this process, one core; IK and collision as the best of 3 runs since the
 cores are shared): IK microseconds per call on poses of random joint samples; CollisionModel.is_valid
 microseconds per call on random configurations in a published scene; plan_configuration seconds per
-successful grasp (wall median and 90th percentile, CPU median) and trials, with
+successful grasp (wall median and 90th percentile, and both on process CPU time) and trials, with
 synthetic candidates per object: tip at the object centre, approach pointing away from the robot
 base, pitched 0, 30, 45 and 60 degrees down, fingers closing horizontally, opening = largest
 object extent + 2 cm (capped at the 0.14 m stroke). Targets (issue 15): configuration planning
@@ -111,6 +111,7 @@ def benchmark_configuration(
         "median_s": float(np.median(times)) if times else math.nan,
         "p90_s": float(np.percentile(times, 90)) if times else math.nan,
         "median_cpu_s": float(np.median(cpu)) if cpu else math.nan,
+        "p90_cpu_s": float(np.percentile(cpu, 90)) if cpu else math.nan,
         "mean_trials": float(np.mean(trials)) if trials else math.nan,
     }
 
@@ -139,10 +140,13 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"plan_configuration over {len(scenes)} scenes: {stats['successes']:.0f}/{stats['objects']:.0f} objects "
         f"grasped, median {stats['median_s'] * 1000:.1f} ms (CPU {stats['median_cpu_s'] * 1000:.1f} ms), "
-        f"p90 {stats['p90_s'] * 1000:.1f} ms per successful grasp, {stats['mean_trials']:.2f} trials per success, "
+        f"p90 {stats['p90_s'] * 1000:.1f} ms (CPU {stats['p90_cpu_s'] * 1000:.1f} ms) per successful grasp, "
+        f"{stats['mean_trials']:.2f} trials per success, "
         f"{stats['via_rrtconnect']:.0f} paths needed RRTConnect"
     )
-    print(f"  median {verdict(stats['median_s'] * 1000, 10.0)}; p90 {verdict(stats['p90_s'] * 1000, 30.0)}")
+    print(f"  median {verdict(stats['median_s'] * 1000, 10.0)}; p90 {verdict(stats['p90_s'] * 1000, 30.0)} "
+          f"(on CPU time, less sensitive to other load: median {verdict(stats['median_cpu_s'] * 1000, 10.0)}; "
+          f"p90 {verdict(stats['p90_cpu_s'] * 1000, 30.0)})")
     return 0
 
 
