@@ -52,7 +52,7 @@ def test_without_the_wrapper_python_prints_a_traceback() -> None:
 def test_the_console_scripts_are_wrapped() -> None:
     from od_grasp_planner import graspdb_cli, planning_cli
     from od_grasp_planner.ros import replay
-    from od_grasp_sim import bag_cli, benchmark_cli, scenes_cli
+    from od_grasp_sim import bag_cli, benchmark_cli, perception_eval_cli, scenes_cli
 
-    for module in (planning_cli, graspdb_cli, replay, bag_cli, benchmark_cli, scenes_cli):
+    for module in (planning_cli, graspdb_cli, replay, bag_cli, benchmark_cli, scenes_cli, perception_eval_cli):
         assert module.main.__wrapped__ is not None, module.__name__

@@ -48,6 +48,7 @@ from collections.abc import Iterator  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from od_grasp_planner.cli_output import quiet_on_broken_pipe
 from od_grasp_planner.object_catalogue import Catalogue, is_primitive_name, load_catalogue  # noqa: E402
 from od_grasp_planner.scene_files import Scene  # noqa: E402
 from od_grasp_planner.transforms import pose_to_matrix  # noqa: E402
@@ -220,6 +221,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+@quiet_on_broken_pipe
 def main(argv: list[str] | None = None) -> int:
     """Entry point of od-perception-eval."""
     args = _parser().parse_args(argv)
