@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -50,12 +51,19 @@ def test_a_callback_that_raises_does_not_end_the_node(client_node, node_processe
     proc = node_processes("faulty", "tests.integration.nodes.faulty_node")
     assert not wait_for_graph(client_node, services=("/test/faulty", "/test/healthy"), timeout_s=20,
                               alive=proc.is_running), proc.log_tail()
+    raised = "a callback raised; faulty_node keeps serving"
     faulty = client_node.create_client(Trigger, "/test/faulty")
     assert faulty.wait_for_service(timeout_sec=10.0)
-    faulty.call_async(Trigger.Request())  # never answered: the callback raised
+    # Never answered: the callback raises. A first request can go to nobody while the server's
+    # request reader has not matched this client yet (seen under load), so it is sent again until
+    # the node has logged the raise.
+    deadline = time.monotonic() + 30.0
+    while raised not in proc.log_tail(40) and time.monotonic() < deadline:
+        faulty.call_async(Trigger.Request())
+        time.sleep(1.0)
+    assert raised in proc.log_tail(40), proc.log_tail(40)
     healthy = client_node.create_client(Trigger, "/test/healthy")
     assert healthy.wait_for_service(timeout_sec=10.0)
-    answer = healthy.call(Trigger.Request(), timeout_sec=20.0)
+    answer = healthy.call(Trigger.Request(), timeout_sec=20.0)  # after the raise: still serving
     assert answer is not None and answer.message == "still serving"
     assert proc.is_running(), proc.log_tail()
-    assert "a callback raised; faulty_node keeps serving" in proc.log_tail(40)

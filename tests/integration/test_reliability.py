@@ -151,12 +151,14 @@ def test_a_queued_plan_request_past_its_deadline_is_answered_without_planning(gr
         t0 = time.monotonic()
         whole = clients[0].call_async(PlanClearTable.Request(method="od", whole_table=True))
         time.sleep(0.3)  # the whole-table plan is being planned: the next two queue behind it
-        late = clients[1].call_async(PlanClearTable.Request(method="od", deadline=in_s(0.5)))
+        # A deadline 0.05 s after the send passes while the request waits behind the whole-table
+        # plan (at least 0.4 s of planning; 0.98 s at load 8 after the sixth shift's speed-up).
+        late = clients[1].call_async(PlanClearTable.Request(method="od", deadline=in_s(0.05)))
         plain = clients[2].call_async(PlanClearTable.Request(method="gr"))
         whole, late, plain = (wait_future(f, 120.0) for f in (whole, late, plain))
         whole_s = time.monotonic() - t0
         assert whole.success and len(whole.plan.sequence) >= 2, whole.message
-        assert whole_s > 1.0, f"the whole-table plan took {whole_s:.2f} s: nothing was queued behind it"
+        assert whole_s > 0.4, f"the whole-table plan took {whole_s:.2f} s: nothing was queued behind it"
         assert late.error_code == ErrorCode.DEADLINE_PASSED and "not planned" in late.message, late.message
         assert not late.success and len(late.plan.order) == 0
         assert plain.success, plain.message
