@@ -192,7 +192,7 @@ def test_the_batched_motion_validator_checks_ompls_states_in_ompls_order():
     # invalid one, and give the same answer; whether its inner states go one by one or in a batch.
     from ompl import base as ob
 
-    from od_grasp_planner.motion_planning import _batched_motion_validator
+    from od_grasp_planner.motion_planning import _batched_motion_validator, joint_space_information
 
     asked: list[bytes] = []
 
@@ -213,16 +213,7 @@ def test_the_batched_motion_validator_checks_ompls_states_in_ompls_order():
     batched.first_invalid = many
 
     def information(fn):
-        space = ob.RealVectorStateSpace(6)
-        bounds = ob.RealVectorBounds(6)
-        for i in range(6):
-            bounds.setLow(i, float(JOINT_LOWER[i]))
-            bounds.setHigh(i, float(JOINT_UPPER[i]))
-        space.setBounds(bounds)
-        si = ob.SpaceInformation(space)
-        si.setStateValidityChecker(lambda s: bool(fn(np.array([s[i] for i in range(6)]))))
-        si.setStateValidityCheckingResolution(np.radians(1.5) / space.getMaximumExtent())
-        return si, space
+        return joint_space_information(ob, fn, np.radians(1.5))
 
     reference, _ = information(one)
     reference.setup()  # OMPL's own DiscreteMotionValidator

@@ -174,6 +174,21 @@ def _snap_to_limits(q: np.ndarray) -> np.ndarray | None:
     return np.clip(q, JOINT_LOWER, JOINT_UPPER)
 
 
+def joint_space_information(ob, is_valid_fn: ValidityFn, resolution_rad: float):
+    """OMPL's (SpaceInformation, space) for the 6 joints within their limits, states checked by
+    ``is_valid_fn`` every ``resolution_rad`` radians (``ob``: the ompl.base module)."""
+    space = ob.RealVectorStateSpace(6)
+    bounds = ob.RealVectorBounds(6)
+    for i in range(6):
+        bounds.setLow(i, float(JOINT_LOWER[i]))
+        bounds.setHigh(i, float(JOINT_UPPER[i]))
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: bool(is_valid_fn(np.array([s[0], s[1], s[2], s[3], s[4], s[5]]))))
+    si.setStateValidityCheckingResolution(resolution_rad / space.getMaximumExtent())
+    return si, space
+
+
 def _ompl_path(
     start: np.ndarray,
     goal: np.ndarray,
@@ -190,15 +205,7 @@ def _ompl_path(
 
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(seed) + 1)
-    space = ob.RealVectorStateSpace(6)
-    bounds = ob.RealVectorBounds(6)
-    for i in range(6):
-        bounds.setLow(i, float(JOINT_LOWER[i]))
-        bounds.setHigh(i, float(JOINT_UPPER[i]))
-    space.setBounds(bounds)
-    si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: bool(is_valid_fn(np.array([s[0], s[1], s[2], s[3], s[4], s[5]]))))
-    si.setStateValidityCheckingResolution(resolution_rad / space.getMaximumExtent())
+    si, space = joint_space_information(ob, is_valid_fn, resolution_rad)
     validator = _batched_motion_validator(ob, si, space, is_valid_fn)
     si.setMotionValidator(validator)
     si.setup()
