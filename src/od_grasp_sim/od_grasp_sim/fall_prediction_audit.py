@@ -97,13 +97,13 @@ class StageTracker:
     def __init__(self, world: BulletWorld, idle_horizon_s: float = 0.0):
         self.world, self.idle_horizon_s = world, idle_horizon_s
         self.marks: dict[int, list[tuple[str, Scene]]] = {}
-        self.starts: dict[int, tuple[WorldState, float]] = {}
+        self.started: set[int] = set()  # cycles whose first "plan" announcement was seen
         self.idle: dict[int, list[str]] = {}  # per cycle: what falls with the table left alone from its start
         self.targets: dict[int, str] = {}
 
     def __call__(self, stage, name, picked, cycle, message, code) -> None:
-        if stage == "plan" and cycle not in self.starts:
-            self.starts[cycle] = (capture(self.world), self.world.sim_time_s)
+        if stage == "plan" and cycle not in self.started:
+            self.started.add(cycle)
             if self.idle_horizon_s > 0:
                 self.idle[cycle] = idle_in_place(self.world, self.idle_horizon_s)
         if name and stage != "home":
